@@ -1,0 +1,78 @@
+"""Command line: `fenics-fiber run SCENE.toml [--set section.key=value ...] --out DIR`.
+
+Bad input ends with one line `fenics-fiber: error: ...` naming the key, exit status 2; a run
+that could not pass a load level writes its results (with every converged state) and exits 3.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+from . import __version__
+from .scene import SceneError
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="fenics-fiber", description=__doc__.splitlines()[0])
+    p.add_argument("--version", action="version", version=f"fenics-fiber {__version__}")
+    sub = p.add_subparsers(dest="command", required=True)
+    r = sub.add_parser("run", help="run one scene and write DIR/results.json and XDMF")
+    r.add_argument("scene", help="scene file (TOML)")
+    r.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a scene key, e.g. --set load.alpha=10 (TOML value)")
+    r.add_argument("--out", required=True, help="output directory")
+    sub.add_parser("scene-keys", help="print the scene key reference (markdown)")
+    return p
+
+
+def run_command(scene_path: str, overrides: list[str], out: str) -> int:
+    from . import scene as scene_mod
+    resolved = scene_mod.load(scene_path, overrides)
+    from . import compat, single_beam
+    from .io import write_json
+    out_dir = Path(out)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    t0 = time.perf_counter()
+    result = single_beam.run(resolved, out_dir)
+    doc = {"fenics_fiber": __version__, "scene_file": str(scene_path), "overrides": overrides,
+           "scene": resolved, "versions": {"fenics_fiber": __version__} | compat.versions()}
+    doc.update(result)
+    doc["timing"]["total"] = time.perf_counter() - t0
+    write_json(out_dir / "results.json", doc)
+    if result["error"]:
+        print(f"fenics-fiber: stopped: {result['error']['message']}; converged states kept in "
+              f"{out_dir / 'results.json'}", file=sys.stderr)
+        return 3
+    last = result["states"][-1]
+    print(f"{resolved['scene']['name']}: {len(result['states']) - 1} steps, "
+          f"{result['solver']['newton_iterations']} Newton iterations, final state "
+          f"{'stable' if last['stable'] else 'NOT certified stable'}; wrote {out_dir}")
+    return 0
+
+
+def _quiet():
+    """Silence the JIT's INFO chatter and dolfinx's C++ warnings: failures are reported by us."""
+    import logging
+    logging.getLogger().setLevel(logging.WARNING)
+    import dolfinx.log
+    dolfinx.log.set_log_level(dolfinx.log.LogLevel.ERROR)
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
+    _quiet()
+    try:
+        if args.command == "scene-keys":
+            from .scene import reference_text
+            print(reference_text())
+            return 0
+        return run_command(args.scene, args.set, args.out)
+    except SceneError as err:
+        print(f"fenics-fiber: error: {err}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,128 @@
+"""The one place that knows dolfinx versions (0.5.2 on Debian 12, 0.9.0 on Debian 13).
+
+Every API difference the package meets is wrapped here; no other module branches on the
+dolfinx version.
+"""
+from __future__ import annotations
+
+import numpy as np
+import dolfinx
+import dolfinx.fem
+import dolfinx.fem.petsc
+import dolfinx.io
+import dolfinx.mesh
+import dolfinx.nls.petsc
+import ufl
+
+VERSION = tuple(int(p) for p in dolfinx.__version__.split(".")[:2])
+LEGACY = VERSION < (0, 7)  # 0.5.x API
+
+
+def line_mesh(comm, points: np.ndarray, cells: np.ndarray):
+    """A 1D mesh of straight 2-node intervals embedded in 2D (gdim = 2)."""
+    if LEGACY:
+        cell = ufl.Cell("interval", geometric_dimension=2)
+        domain = ufl.Mesh(ufl.VectorElement("Lagrange", cell, 1))
+    else:
+        import basix.ufl
+        domain = ufl.Mesh(basix.ufl.element("Lagrange", "interval", 1, shape=(2,)))
+    x = np.ascontiguousarray(points[:, :2], dtype=np.float64)
+    c = np.ascontiguousarray(cells, dtype=np.int64)
+    return dolfinx.mesh.create_mesh(comm, c, x, domain)
+
+
+def function_space(mesh, family: str, degree: int, shape: tuple = ()):
+    """Lagrange/DG space; shape=() scalar, (n,) vector with n components."""
+    if LEGACY:
+        if shape:
+            el = ufl.VectorElement(family, mesh.ufl_cell(), degree, dim=shape[0])
+        else:
+            el = ufl.FiniteElement(family, mesh.ufl_cell(), degree)
+        return dolfinx.fem.FunctionSpace(mesh, el)
+    return dolfinx.fem.functionspace(mesh, (family, degree, shape))
+
+
+def petsc_vec(u):
+    """The PETSc vector behind a dolfinx Function."""
+    return u.vector if LEGACY else u.x.petsc_vec
+
+
+def _options(form_options: dict | None, jit_options: dict | None) -> dict:
+    if LEGACY:
+        return {"form_compiler_params": form_options or {}, "jit_params": jit_options or {}}
+    return {"form_compiler_options": form_options or {}, "jit_options": jit_options or {}}
+
+
+def form(expr, form_options=None, jit_options=None):
+    return dolfinx.fem.form(expr, **_options(form_options, jit_options))
+
+
+def nonlinear_problem_class():
+    return dolfinx.fem.petsc.NonlinearProblem
+
+
+def nonlinear_problem_kwargs(form_options=None, jit_options=None) -> dict:
+    return _options(form_options, jit_options)
+
+
+def newton_solver(comm, problem):
+    return dolfinx.nls.petsc.NewtonSolver(comm, problem)
+
+
+def create_vector(compiled_linear_form):
+    return dolfinx.fem.petsc.create_vector(compiled_linear_form)
+
+
+def locate_vertex_dofs(V, vertices: np.ndarray) -> np.ndarray:
+    """Dofs of (sub)space V at mesh vertices (parent-space numbering for subspaces)."""
+    mesh = V.mesh
+    mesh.topology.create_connectivity(0, mesh.topology.dim)
+    return dolfinx.fem.locate_dofs_topological(V, 0, np.asarray(vertices, dtype=np.int32))
+
+
+def interpolation_points(V):
+    pts = V.element.interpolation_points
+    return pts() if callable(pts) else pts
+
+
+def interpolate_expression(target, expr):
+    """Interpolate a UFL expression into the Function `target`."""
+    target.interpolate(dolfinx.fem.Expression(expr, interpolation_points(target.function_space)))
+
+
+def vertex_coordinates(mesh) -> np.ndarray:
+    """Geometry node coordinates (n, 2) in input order is not guaranteed; see original_index."""
+    return mesh.geometry.x[:, :2]
+
+
+def original_vertex_index(mesh) -> np.ndarray:
+    """For each geometry node, its index in the points array given to line_mesh."""
+    return np.asarray(mesh.geometry.input_global_indices, dtype=np.int64)
+
+
+def geometry_dofmap(mesh) -> np.ndarray:
+    dm = mesh.geometry.dofmap
+    return np.asarray(dm.array if LEGACY else dm).reshape(-1, 2)
+
+
+def vertex_of_geometry_node(mesh) -> np.ndarray:
+    """Map geometry node -> topology vertex (P1 geometry: a permutation)."""
+    tdim = mesh.topology.dim
+    mesh.topology.create_connectivity(tdim, 0)
+    c2v = mesh.topology.connectivity(tdim, 0)
+    g = geometry_dofmap(mesh)
+    out = np.empty(mesh.geometry.x.shape[0], dtype=np.int32)
+    for c in range(g.shape[0]):
+        out[g[c]] = c2v.links(c)
+    return out
+
+
+def xdmf_file(comm, path, mode="w"):
+    return dolfinx.io.XDMFFile(comm, str(path), mode)
+
+
+def versions() -> dict:
+    from petsc4py import PETSc
+    major, minor, sub = PETSc.Sys.getVersion()
+    return {"dolfinx": dolfinx.__version__, "petsc": f"{major}.{minor}.{sub}",
+            "ufl": ufl.__version__, "numpy": np.__version__}

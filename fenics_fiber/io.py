@@ -1,0 +1,64 @@
+"""Outputs: XDMF time series of the beam state and the results.json document."""
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import dolfinx.fem
+import numpy as np
+import ufl
+
+from . import compat
+
+
+class BeamXDMF:
+    """u (P1 vector), theta (P1) and axial force EA*eps (DG0) per accepted state.
+
+    Values are interpolated to the mesh vertices (P1) because XDMF stores vertex data; the P2
+    solution itself is kept in checkpoints, not here. The 'time' of each step is the load
+    parameter lam.
+    """
+
+    def __init__(self, path: Path, mesh, forms):
+        self.mesh = mesh
+        self.file = compat.xdmf_file(mesh.comm, path, "w")
+        self.file.write_mesh(mesh)
+        self.u = dolfinx.fem.Function(compat.function_space(mesh, "Lagrange", 1, (2,)), name="u")
+        self.theta = dolfinx.fem.Function(compat.function_space(mesh, "Lagrange", 1), name="theta")
+        self.N = dolfinx.fem.Function(compat.function_space(mesh, "DG", 0), name="axial_force")
+        w = forms.w
+        self._u_expr = ufl.as_vector([w[0], w[1]])
+        self._theta_expr = w[2]
+        self._N_expr = forms.axial_force
+
+    def write(self, t: float):
+        compat.interpolate_expression(self.u, self._u_expr)
+        compat.interpolate_expression(self.theta, self._theta_expr)
+        compat.interpolate_expression(self.N, self._N_expr)
+        for f in (self.u, self.theta, self.N):
+            self.file.write_function(f, t)
+
+    def close(self):
+        self.file.close()
+
+
+def _clean(obj):
+    """JSON-safe: numpy scalars to Python, non-finite floats to None."""
+    if isinstance(obj, dict):
+        return {str(k): _clean(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_clean(v) for v in obj]
+    if isinstance(obj, np.generic):
+        obj = obj.item()
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None
+    return obj
+
+
+def write_json(path: Path, data: dict):
+    """Write atomically: a crash never leaves a half-written results file."""
+    path = Path(path)
+    tmp = path.with_suffix(path.suffix + ".tmp")
+    tmp.write_text(json.dumps(_clean(data), indent=1))
+    tmp.replace(path)

@@ -1,0 +1,231 @@
+"""Scene files: TOML in, a validated, fully resolved nested dict out.
+
+A scene says what is simulated and nothing else is built. Every key has a type, a default and
+an allowed range; an unknown key, a wrong type or an impossible value raises SceneError naming
+the key and what is allowed. Lengths are in units of the beam length L (single beams).
+"""
+from __future__ import annotations
+
+import copy
+import math
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Callable
+
+
+class SceneError(ValueError):
+    """Bad scene input; str() is one line naming the key and what is allowed."""
+
+    def __init__(self, key: str, allowed: str, got: Any = None):
+        self.key = key
+        msg = f"scene key '{key}': {allowed}"
+        if got is not None:
+            msg += f" (got {got!r})"
+        super().__init__(msg)
+
+
+@dataclass(frozen=True)
+class Field:
+    kind: type | tuple          # python type(s) accepted
+    default: Any
+    doc: str
+    check: Callable[[Any], bool] | None = None
+    allowed: str = ""           # human text for the check
+
+
+def _num(doc, default, check=None, allowed=""):
+    return Field((int, float), default, doc, check, allowed)
+
+
+def _positive(doc, default):
+    return _num(doc, default, lambda v: v > 0 and math.isfinite(v), "a number > 0")
+
+
+def _choice(doc, default, options):
+    return Field(str, default, doc, lambda v: v in options, "one of " + ", ".join(options))
+
+
+def _int(doc, default, lo, hi=None):
+    text = f"an integer >= {lo}" + (f" and <= {hi}" if hi is not None else "")
+    return Field(int, default, doc, lambda v: v >= lo and (hi is None or v <= hi), text)
+
+
+def _vector2(doc, default):
+    return Field(list, default, doc,
+                 lambda v: len(v) == 2 and all(isinstance(c, (int, float)) for c in v)
+                 and any(c != 0 for c in v), "a list of two numbers, not both zero")
+
+
+SUPPORTS = ("clamped", "pinned", "free")
+
+SCHEMA: dict[str, dict[str, Field]] = {
+    "scene": {
+        "name": Field(str, "scene", "short name used in outputs"),
+        "description": Field(str, "", "free text"),
+    },
+    "geometry": {
+        "type": _choice("beam layout", "straight", ("straight", "toggle")),
+        "length": _positive("straight: beam length L", 1.0),
+        "angle": _num("straight: beam direction, degrees from +x", 0.0),
+        "half_span": _positive("toggle: half span b of the two-member frame", 1.0),
+        "rise": _positive("toggle: apex height h above the supports", 0.1),
+        "elements": _int("elements per member (P2, 2-point Gauss)", 8, 1, 100000),
+    },
+    "material": {
+        "EA": _positive("axial stiffness", 1.0),
+        "GA": _positive("shear stiffness", 0.5),
+        "EI": _positive("bending stiffness", 1e-4),
+    },
+    "model": {
+        "kinematics": _choice("beam kinematics", "nonlinear", ("nonlinear", "linear")),
+        "degree": _int("Lagrange degree of (u_x, u_y, theta)", 2, 1, 3),
+        "quadrature_degree": _int("one quadrature degree for all cell terms (2 = 2-point Gauss)",
+                                  2, 1, 8),
+    },
+    "supports": {
+        "start": _choice("support at the start node (toggle: both supports)", "clamped",
+                         SUPPORTS),
+        "end": _choice("support at the end node (straight only)", "free", SUPPORTS),
+    },
+    "load": {
+        "type": _choice("load program", "tip_force",
+                        ("tip_force", "compression", "apex_displacement")),
+        "alpha": _num("tip_force: |P| L^2/EI", 1.0, lambda v: v >= 0, "a number >= 0"),
+        "direction": _vector2("tip_force: direction of the dead tip force", [0.0, -1.0]),
+        "ratio": _num("compression: P/P_cr, P_cr the exact critical load of this model", 1.5,
+                      lambda v: v >= 0, "a number >= 0"),
+        "imperfection": _num("compression: transverse tip force as a fraction of P", 0.0),
+        "value": _num("apex_displacement: final downward apex displacement / rise", 2.0,
+                      lambda v: v >= 0, "a number >= 0"),
+    },
+    "solver": {
+        "steps": _int("initial number of load steps over the program", 10, 1),
+        "max_step": _num("largest load step (fraction of the program)", 0.25,
+                         lambda v: 0 < v <= 1, "a number in (0, 1]"),
+        "min_step": _num("smallest load step before giving up", 1e-5,
+                         lambda v: 0 < v < 1, "a number in (0, 1)"),
+        "grow": _num("step growth factor after fast convergence", 1.5, lambda v: v >= 1,
+                     "a number >= 1"),
+        "cut": _num("step cut factor after a failure", 0.5, lambda v: 0 < v < 1,
+                    "a number in (0, 1)"),
+        "fast_iterations": _int("Newton iterations counted as fast convergence", 4, 1),
+        "max_iterations": _int("Newton iteration limit per step", 25, 2),
+        "rtol": _num("Newton relative tolerance (incremental criterion)", 1e-10,
+                     lambda v: 0 < v < 1, "a number in (0, 1)"),
+        "atol": _num("Newton absolute tolerance (incremental criterion)", 1e-12,
+                     lambda v: 0 < v < 1, "a number in (0, 1)"),
+        "residual_tol": _num("undamped static residual norm a state must meet", 1e-8,
+                             lambda v: v > 0, "a number > 0"),
+        "stabilisation": _choice("fallback where plain Newton fails at the minimum step",
+                                 "proximal", ("proximal", "none")),
+        "proximal_weight": _positive("proximal weight mu relative to EA/L^2", 1e-2),
+        "stability": Field(bool, True, "count negative tangent eigenvalues (MUMPS inertia)"),
+        "branch_switching": Field(bool, True,
+                                  "leave an unstable state along the critical eigenvector"),
+        "branch_perturbation": _positive("smallest size of that perturbation (tried x1 and x10), in L", 1e-2),
+        "critical_tolerance": _positive("relative load tolerance locating critical points", 1e-7),
+    },
+    "output": {
+        "xdmf": Field(bool, True, "write u, theta, axial force per accepted step to XDMF"),
+    },
+}
+
+
+def defaults() -> dict:
+    return {sec: {k: copy.deepcopy(f.default) for k, f in fields.items()}
+            for sec, fields in SCHEMA.items()}
+
+
+def _check(key: str, field: Field, value: Any) -> Any:
+    kinds = field.kind if isinstance(field.kind, tuple) else (field.kind,)
+    ok_type = isinstance(value, kinds) and not (isinstance(value, bool) and bool not in kinds)
+    if not ok_type:
+        names = " or ".join("number" if k in (int, float) else k.__name__ for k in kinds)
+        raise SceneError(key, f"expected {field.allowed or names}", value)
+    if field.check is not None and not field.check(value):
+        raise SceneError(key, f"must be {field.allowed}", value)
+    return float(value) if float in kinds and not isinstance(value, bool) else value
+
+
+def resolve(raw: dict) -> dict:
+    """Merge raw scene data over the defaults, validating every key."""
+    scene = defaults()
+    for sec, table in raw.items():
+        if sec not in SCHEMA:
+            raise SceneError(sec, "unknown section; allowed: " + ", ".join(SCHEMA))
+        if not isinstance(table, dict):
+            raise SceneError(sec, "must be a table")
+        for key, value in table.items():
+            full = f"{sec}.{key}"
+            if key not in SCHEMA[sec]:
+                raise SceneError(full, "unknown key; allowed: " + ", ".join(SCHEMA[sec]))
+            scene[sec][key] = _check(full, SCHEMA[sec][key], value)
+    _check_consistency(scene)
+    return scene
+
+
+def _check_consistency(s: dict) -> None:
+    g, load, sup = s["geometry"], s["load"], s["supports"]
+    if s["solver"]["min_step"] > s["solver"]["max_step"]:
+        raise SceneError("solver.min_step", "must not exceed solver.max_step")
+    if load["type"] == "apex_displacement" and g["type"] != "toggle":
+        raise SceneError("load.type", "apex_displacement needs geometry.type = 'toggle'")
+    if g["type"] == "toggle":
+        if load["type"] != "apex_displacement":
+            raise SceneError("load.type", "a toggle frame takes load.type = 'apex_displacement'")
+        if sup["start"] == "free":
+            raise SceneError("supports.start", "a toggle frame needs clamped or pinned supports")
+    if load["type"] == "compression" and not (sup["start"] == "clamped" and sup["end"] == "free"):
+        raise SceneError("load.type", "compression (P/P_cr) is defined for a clamped-free "
+                         "column: supports.start = 'clamped', supports.end = 'free'")
+    if g["type"] == "straight" and sup["start"] == "free" and sup["end"] == "free":
+        raise SceneError("supports", "a straight beam free at both ends has no support")
+
+
+def parse_override(text: str) -> tuple[str, Any]:
+    """'section.key=value' with a TOML value; bare words become strings."""
+    if "=" not in text:
+        raise SceneError(text, "an override must look like section.key=value")
+    key, value = text.split("=", 1)
+    key = key.strip()
+    try:
+        parsed = tomllib.loads(f"v = {value}")["v"]
+    except tomllib.TOMLDecodeError:
+        parsed = value.strip()
+    return key, parsed
+
+
+def apply_overrides(raw: dict, overrides: list[str]) -> dict:
+    raw = copy.deepcopy(raw)
+    for text in overrides:
+        key, value = parse_override(text)
+        parts = key.split(".")
+        if len(parts) != 2:
+            raise SceneError(key, "an override key must be section.key")
+        raw.setdefault(parts[0], {})
+        if not isinstance(raw[parts[0]], dict):
+            raise SceneError(parts[0], "must be a table")
+        raw[parts[0]][parts[1]] = value
+    return raw
+
+
+def load(path: str | Path, overrides: list[str] = ()) -> dict:
+    """Read, override and validate a scene file."""
+    path = Path(path)
+    if not path.is_file():
+        raise SceneError(str(path), "scene file not found")
+    try:
+        raw = tomllib.loads(path.read_text())
+    except tomllib.TOMLDecodeError as err:
+        raise SceneError(str(path), f"not valid TOML: {err}") from None
+    return resolve(apply_overrides(raw, list(overrides)))
+
+
+def reference_text() -> str:
+    """Markdown table of every scene key (for README's scene reference)."""
+    rows = ["| key | default | allowed | meaning |", "|---|---|---|---|"]
+    for sec, fields in SCHEMA.items():
+        for key, f in fields.items():
+            rows.append(f"| `{sec}.{key}` | `{f.default!r}` | {f.allowed or '-'} | {f.doc} |")
+    return "\n".join(rows)

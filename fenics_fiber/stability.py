@@ -1,0 +1,67 @@
+"""Stability of an equilibrium from its tangent stiffness K (symmetric, Dirichlet rows = identity).
+
+- inertia: the number of negative eigenvalues of K from a MUMPS LDL^T factorisation
+  (INFOG(12)); works in parallel and costs one symmetric factorisation.
+- lowest_modes: the eigenvalues nearest zero and their eigenvectors on the free dofs (scipy,
+  serial), used to locate critical points and to leave unstable states.
+"""
+from __future__ import annotations
+
+import numpy as np
+import scipy.sparse
+import scipy.sparse.linalg
+from petsc4py import PETSc
+
+
+class InertiaCounter:
+    """Counts negative eigenvalues of a matrix with a reusable MUMPS Cholesky (LDL^T) solver."""
+
+    def __init__(self, comm):
+        self.ksp = PETSc.KSP().create(comm)
+        self.ksp.setType("preonly")
+        pc = self.ksp.getPC()
+        pc.setType("cholesky")
+        pc.setFactorSolverType("mumps")
+
+    def negative_eigenvalues(self, A: PETSc.Mat) -> int:
+        A.setOption(PETSc.Mat.Option.SYMMETRIC, True)
+        self.ksp.setOperators(A)
+        pc = self.ksp.getPC()
+        pc.setFactorSetUpSolverType()
+        F = pc.getFactorMatrix()
+        F.setMumpsIcntl(13, 1)   # no ScaLAPACK on the root node: INFOG(12) exact in parallel
+        F.setMumpsIcntl(24, 1)   # null pivot detection instead of failure at singular K
+        pc.setUp()
+        return int(F.getMumpsInfog(12))
+
+    def destroy(self):
+        self.ksp.destroy()
+
+
+def to_scipy(A: PETSc.Mat) -> scipy.sparse.csr_matrix:
+    indptr, indices, data = A.getValuesCSR()
+    return scipy.sparse.csr_matrix((data, indices, indptr), shape=A.getSize())
+
+
+def lowest_modes(A: PETSc.Mat, free: np.ndarray, k: int = 1):
+    """The k algebraically lowest eigenpairs of K restricted to the free dofs `free`.
+
+    Returns (values ascending, vectors in full numbering with zeros on constrained dofs).
+    Dense for small systems, shift-invert Lanczos below the spectrum otherwise.
+    """
+    K = to_scipy(A)[free][:, free]
+    n = K.shape[0]
+    k = min(k, n)
+    if n <= 3000:
+        vals, vecs = np.linalg.eigh(K.toarray())
+        vals, vecs = vals[:k], vecs[:, :k]
+    else:
+        # shift below the spectrum: Gershgorin bound is too loose, so step down from 0
+        scale = abs(K.diagonal()).max()
+        sigma = -1e-6 * scale
+        vals, vecs = scipy.sparse.linalg.eigsh(K.tocsc(), k=k, sigma=sigma, which="LA")
+        order = np.argsort(vals)
+        vals, vecs = vals[order], vecs[:, order]
+    full = np.zeros((A.getSize()[0], len(vals)))
+    full[free] = vecs
+    return vals, full

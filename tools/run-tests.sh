@@ -1,0 +1,34 @@
+#!/usr/bin/env bash
+# The test command: the suite on the host's dolfinx, then inside a cached root of the other
+# Debian release (dolfinx 0.5.2 <-> 0.9.0). Fails if either fails or collects no test.
+set -uo pipefail
+cd "$(dirname "$0")/.."
+suite=$(tools/other-debian-suite.sh) || exit 1
+root=${OTHER_ROOT:-/var/cache/fenics_fiber/debian-$suite}
+
+check() {  # pytest exit code -> ours; 5 (no test collected) is a failure here
+    case "$1" in
+        0) return 0 ;;
+        5) echo "run-tests: $2: pytest collected no test" >&2; return 1 ;;
+        *) echo "run-tests: $2: tests failed (pytest exit $1)" >&2; return 1 ;;
+    esac
+}
+
+.venv/bin/python -m pytest -q "$@"
+check $? "host (Debian $(cat /etc/debian_version))" || exit 1
+host_v=$(.venv/bin/python -c "import dolfinx; print(dolfinx.__version__)")
+
+tools/other-debian-root.sh "$root" "$suite" >/dev/null || { echo "run-tests: could not build $root" >&2; exit 1; }
+src="$root/opt/fenics_fiber"
+rm -rf "$src" && mkdir -p "$src"
+tar --exclude=./.venv --exclude=./.git --exclude=./out -cf - . | tar -xf - -C "$src"
+mounted=""
+if mount -t proc proc "$root/proc" 2>/dev/null; then mounted="$root/proc"; fi
+chroot "$root" /usr/bin/env -i PATH=/usr/bin:/bin HOME=/root PYTHONPATH=/opt/fenics_fiber \
+    FENICS_FIBER_NO_PYVISTA=1 OMPI_MCA_plm=isolated OMPI_MCA_btl_vader_single_copy_mechanism=none \
+    sh -c "cd /opt/fenics_fiber && python3 -m pytest -q -p no:cacheprovider $*"
+rc=$?
+[ -n "$mounted" ] && umount "$mounted"
+other_v=$(chroot "$root" python3 -c "import dolfinx; print(dolfinx.__version__)" 2>/dev/null)
+check $rc "Debian $suite root" || exit 1
+echo "run-tests: passed on dolfinx $host_v (host) and dolfinx $other_v (Debian $suite root)"

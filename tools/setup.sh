@@ -1,0 +1,22 @@
+#!/usr/bin/env bash
+# Idempotent setup: Debian's FEniCSx stack, then .venv (system site packages) with the package
+# installed editable under a constraints file pinning numpy to the system's version.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+DEBS="python3-dolfinx python3-gmsh python3-meshio python3-petsc4py python3-mpi4py python3-scipy
+python3-matplotlib python3-h5py python3-venv python3-pytest python3-networkx debootstrap"
+missing=$(for p in $DEBS; do dpkg-query -W -f='${Status}\n' "$p" 2>/dev/null | grep -q "ok installed" || echo "$p"; done)
+if [ -n "$missing" ]; then
+    echo "setup: installing Debian packages: $missing"
+    SUDO=$([ "$(id -u)" = 0 ] && echo "" || echo sudo)
+    $SUDO apt-get update -qq
+    DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq $missing >/dev/null
+fi
+[ -x .venv/bin/python ] || /usr/bin/python3 -m venv --system-site-packages .venv
+stamp=.venv/.fenics_fiber-setup
+want=$(sha1sum pyproject.toml | cut -d' ' -f1)
+if [ ! -f "$stamp" ] || [ "$(cat "$stamp")" != "$want" ]; then
+    /usr/bin/python3 -c "import numpy; print('numpy==' + numpy.__version__)" > .venv/constraints.txt
+    .venv/bin/python -m pip install -q --disable-pip-version-check -c .venv/constraints.txt -e ".[dev]"
+    echo "$want" > "$stamp"
+fi
