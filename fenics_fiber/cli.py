@@ -29,7 +29,8 @@ def _parser() -> argparse.ArgumentParser:
 
 def run_command(scene_path: str, overrides: list[str], out: str) -> int:
     from . import scene as scene_mod
-    resolved = scene_mod.load(scene_path, overrides)
+    resolved = scene_mod.load(scene_path, overrides)   # bad input fails before MPI starts
+    _quiet()
     from . import compat, single_beam
     from .io import write_json
     out_dir = Path(out)
@@ -55,14 +56,14 @@ def run_command(scene_path: str, overrides: list[str], out: str) -> int:
 def _quiet():
     """Silence the JIT's INFO chatter and dolfinx's C++ warnings: failures are reported by us."""
     import logging
-    logging.getLogger().setLevel(logging.WARNING)
+    # setuptools (run by the JIT) resets the root level while compiling: filter instead
+    logging.getLogger().addFilter(lambda record: record.levelno >= logging.WARNING)
     import dolfinx.log
     dolfinx.log.set_log_level(dolfinx.log.LogLevel.ERROR)
 
 
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
-    _quiet()
     try:
         if args.command == "scene-keys":
             from .scene import reference_text

@@ -311,6 +311,7 @@ class Continuation:
         total = abs(span)
         step = min(1.0 / o["steps"], o["max_step"]) * total
         prev_x, prev_step = None, None
+        retries = 0
         if not self.states:
             self.set_load(lam)
             self.problem.lam = lam
@@ -321,10 +322,18 @@ class Continuation:
             step = min(step, abs(lam_end - lam), o["max_step"] * total)
             target = lam_end if abs(lam_end - lam) - step <= 1e-12 * total else lam + sign * step
             x_conv = self.x.array.copy()
-            if prev_x is not None:
-                self.x.array[:] = x_conv + (step / prev_step) * (x_conv - prev_x)
+            x_pred = x_conv if prev_x is None else x_conv + (step / prev_step) * (x_conv - prev_x)
+            self.x.array[:] = x_pred
             ok, n = self._newton(target)
             how = "newton"
+            if ok and prev_x is not None and step * o["cut"] >= o["min_step"] * total:
+                # a corrector longer than the predicted increment means Newton left the path
+                # (e.g. jumped to another branch): take a shorter step instead
+                correction = np.abs(self.x.array - x_pred).max()
+                increment = np.abs(x_pred - x_conv).max()
+                if correction > o["corrector_ratio"] * max(increment, 1e-4):
+                    self.stats.events.append({"event": "path_jump_rejected", "load": target})
+                    ok = False
             if not ok:
                 self.x.array[:] = x_conv
                 if step * o["cut"] >= o["min_step"] * total:
@@ -345,7 +354,18 @@ class Continuation:
                         target, lam)
             state = self.certify(target, n, step, how)
             last = self.states[-1]
-            if (state.negative_eigenvalues or 0) > (last.negative_eigenvalues or 0):
+            lost_stability = (state.negative_eigenvalues or 0) > (last.negative_eigenvalues or 0)
+            if lost_stability and retries < o["stability_retries"] and \
+                    step * o["cut"] >= o["min_step"] * total:
+                # a long step may have jumped onto another (unstable) branch: retry shorter
+                # before calling it a critical point of the path
+                retries += 1
+                self.stats.cutbacks += 1
+                self.x.array[:] = x_conv
+                step *= o["cut"]
+                continue
+            retries = 0
+            if lost_stability:
                 found = self._locate_critical(lam, x_conv, target)
                 crit = found["load"]
                 self.stats.critical_points.append(

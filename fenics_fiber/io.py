@@ -6,6 +6,7 @@ import math
 from pathlib import Path
 
 import dolfinx.fem
+import dolfinx.fem.petsc
 import numpy as np
 import ufl
 
@@ -15,9 +16,11 @@ from . import compat
 class BeamXDMF:
     """u (P1 vector), theta (P1) and axial force EA*eps (DG0) per accepted state.
 
-    Values are interpolated to the mesh vertices (P1) because XDMF stores vertex data; the P2
-    solution itself is kept in checkpoints, not here. The 'time' of each step is the load
-    parameter lam.
+    u and theta are interpolated to the mesh vertices (P1: XDMF stores vertex data). The axial
+    force is the cell average with the beam's own 2-point Gauss rule: with reduced integration
+    the strains are accurate only at the Gauss (Barlow) points, and the cell midpoint carries a
+    spurious zero-energy oscillation (1e3 x the true force in a slender cantilever). The
+    'time' of each step is the load parameter lam.
     """
 
     def __init__(self, path: Path, mesh, forms):
@@ -26,16 +29,21 @@ class BeamXDMF:
         self.file.write_mesh(mesh)
         self.u = dolfinx.fem.Function(compat.function_space(mesh, "Lagrange", 1, (2,)), name="u")
         self.theta = dolfinx.fem.Function(compat.function_space(mesh, "Lagrange", 1), name="theta")
-        self.N = dolfinx.fem.Function(compat.function_space(mesh, "DG", 0), name="axial_force")
+        V0 = compat.function_space(mesh, "DG", 0)
+        self.N = dolfinx.fem.Function(V0, name="axial_force")
         w = forms.w
         self._u_expr = ufl.as_vector([w[0], w[1]])
         self._theta_expr = w[2]
-        self._N_expr = forms.axial_force
+        v0 = ufl.TestFunction(V0)
+        self._N_form = compat.form(forms.axial_force * v0 * forms.dx)
+        self._length = dolfinx.fem.petsc.assemble_vector(compat.form(v0 * forms.dx)).array.copy()
 
     def write(self, t: float):
         compat.interpolate_expression(self.u, self._u_expr)
         compat.interpolate_expression(self.theta, self._theta_expr)
-        compat.interpolate_expression(self.N, self._N_expr)
+        integral = dolfinx.fem.petsc.assemble_vector(self._N_form)
+        self.N.x.array[:len(self._length)] = integral.array / self._length
+        integral.destroy()
         for f in (self.u, self.theta, self.N):
             self.file.write_function(f, t)
 

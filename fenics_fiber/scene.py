@@ -120,6 +120,10 @@ SCHEMA: dict[str, dict[str, Field]] = {
         "stabilisation": _choice("fallback where plain Newton fails at the minimum step",
                                  "proximal", ("proximal", "none")),
         "proximal_weight": _positive("proximal weight mu relative to EA/L^2", 1e-2),
+        "corrector_ratio": _positive("largest Newton correction / predicted increment (in L, "
+                                     "floor 1e-4) before the step is cut", 1.0),
+        "stability_retries": _int("shorter retries of a step that lost stability before it "
+                                  "counts as a critical point", 3, 0),
         "stability": Field(bool, True, "count negative tangent eigenvalues (MUMPS inertia)"),
         "branch_switching": Field(bool, True,
                                   "leave an unstable state along the critical eigenvector"),

@@ -23,12 +23,13 @@ src="$root/opt/fenics_fiber"
 rm -rf "$src" && mkdir -p "$src"
 tar --exclude=./.venv --exclude=./.git --exclude=./out -cf - . | tar -xf - -C "$src"
 mounted=""
-if mount -t proc proc "$root/proc" 2>/dev/null; then mounted="$root/proc"; fi
+mount -t proc proc "$root/proc" 2>/dev/null && mounted="$root/proc"
+mount -t sysfs sysfs "$root/sys" 2>/dev/null && mounted="$mounted $root/sys"
 chroot "$root" /usr/bin/env -i PATH=/usr/bin:/bin HOME=/root PYTHONPATH=/opt/fenics_fiber \
     FENICS_FIBER_NO_PYVISTA=1 OMPI_MCA_plm=isolated OMPI_MCA_btl_vader_single_copy_mechanism=none \
     sh -c "cd /opt/fenics_fiber && python3 -m pytest -q -p no:cacheprovider $*"
 rc=$?
-[ -n "$mounted" ] && umount "$mounted"
-other_v=$(chroot "$root" python3 -c "import dolfinx; print(dolfinx.__version__)" 2>/dev/null)
+other_v=$(chroot "$root" python3 -c "import dolfinx; print(dolfinx.__version__)" 2>/dev/null | tail -n 1)
+for m in $mounted; do umount "$m"; done
 check $rc "Debian $suite root" || exit 1
 echo "run-tests: passed on dolfinx $host_v (host) and dolfinx $other_v (Debian $suite root)"

@@ -1,0 +1,39 @@
+"""Shared helpers: run a scene in-process and say which dolfinx this run covers."""
+from __future__ import annotations
+
+import logging
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+SCENES = ROOT / "scenes"
+
+
+def pytest_report_header(config):
+    import dolfinx
+    release = Path("/etc/debian_version").read_text().strip()
+    return f"fenics_fiber suite on dolfinx {dolfinx.__version__} (Debian {release})"
+
+
+@pytest.fixture(autouse=True, scope="session")
+def _quiet_logs():
+    logging.getLogger().setLevel(logging.WARNING)
+    import dolfinx.log
+    dolfinx.log.set_log_level(dolfinx.log.LogLevel.ERROR)
+
+
+@pytest.fixture
+def run_scene(tmp_path):
+    """run_scene('cantilever', 'load.alpha=10', ...) -> results dict (in-process)."""
+    from fenics_fiber import scene, single_beam
+
+    def run(name: str, *overrides: str, xdmf: bool = False):
+        resolved = scene.load(SCENES / f"{name}.toml",
+                              list(overrides) + [f"output.xdmf={'true' if xdmf else 'false'}"])
+        out = tmp_path / name
+        out.mkdir(exist_ok=True)
+        result = single_beam.run(resolved, out)
+        result["out"] = out
+        return result
+    return run

@@ -1,0 +1,57 @@
+"""XDMF output that meshio and pyvista read back, and the rendering demo."""
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from conftest import ROOT
+
+NO_PYVISTA = os.environ.get("FENICS_FIBER_NO_PYVISTA") == "1"   # set in the Debian-13 root only
+
+
+def test_xdmf_time_series_round_trip(run_scene):
+    """The XDMF index lists one time per accepted state; its HDF5 arrays hold the solution."""
+    import xml.etree.ElementTree as ET
+    import h5py
+    r = run_scene("cantilever", "load.alpha=10", xdmf=True)
+    root = ET.parse(r["out"] / "beam.xdmf").getroot()
+    series = {g.get("Name"): g for g in root.iter("Grid") if g.get("GridType") == "Collection"}
+    assert set(series) == {"u", "theta", "axial_force"}
+    times = [float(t.get("Value")) for t in series["u"].iter("Time")]
+    assert np.allclose(times, [s["load"] for s in r["states"]])
+    last = list(series["u"].iter("DataItem"))[-1].text.split(":")[1]
+    N_last = list(series["axial_force"].iter("DataItem"))[-1].text.split(":")[1]
+    with h5py.File(r["out"] / "beam.h5") as h5:
+        x = h5["/Mesh/mesh/geometry"][:]
+        u = h5[last][:]
+        N = h5[N_last][:]
+    tip = np.argmax(x[:, 0])
+    assert u[tip, 1] == pytest.approx(r["tip"]["u_y"], abs=1e-12)
+    assert np.all(np.abs(N) <= 1.05 * 10 * 1e-6)      # |EA eps| <= P: Gauss-point sampling
+
+
+@pytest.mark.skipif(NO_PYVISTA, reason="pyvista is installed in the host venv only")
+def test_pyvista_opens_the_xdmf(run_scene):
+    r = run_scene("cantilever", xdmf=True)
+    code = ("import pyvista, sys; rd = pyvista.get_reader(sys.argv[1]); "
+            "rd.set_active_time_value(rd.time_values[-1]); b = rd.read(); "
+            "print(len(rd.time_values), b['u'].point_data['u'].shape[0])")
+    p = subprocess.run([sys.executable, "-c", code, str(r["out"] / "beam.xdmf")],
+                       capture_output=True, text=True)
+    assert p.returncode == 0, p.stderr[-2000:]
+    steps, npts = map(int, p.stdout.split())
+    assert steps == len(r["states"]) and npts == 9
+
+
+@pytest.mark.skipif(NO_PYVISTA, reason="pyvista is installed in the host venv only")
+def test_demo_renders_png_with_pyvista(tmp_path):
+    p = subprocess.run([sys.executable, str(ROOT / "demos" / "render_beam.py"), "--out",
+                        str(tmp_path)], capture_output=True, text=True, cwd=ROOT)
+    assert p.returncode == 0, p.stderr[-2000:]
+    png = tmp_path / "cantilever.png"
+    assert png.stat().st_size > 5000
+    from PIL import Image
+    img = np.asarray(Image.open(png).convert("L"))
+    assert img.std() > 5                                # not a blank frame

@@ -1,0 +1,43 @@
+"""Step control, the proximal fallback, and failure that keeps every converged state."""
+import json
+import subprocess
+import sys
+
+from conftest import ROOT, SCENES
+from fenics_fiber.verification import elastica
+
+
+def test_cutbacks_pass_what_one_step_cannot(run_scene):
+    r = run_scene("cantilever", "load.alpha=10", "solver.steps=1", "solver.max_step=1",
+                  "solver.max_iterations=8")
+    assert r["error"] is None and r["solver"]["cutbacks"] >= 1
+    exact = elastica.inextensible_cantilever_tip(10.0)
+    assert abs(r["tip"]["u_y"] - exact["u_y"]) < 1e-3
+
+
+def test_proximal_switches_on_only_where_newton_fails(run_scene):
+    # one step, no room to cut: plain Newton fails, the pseudo-dynamic fallback must pass
+    r = run_scene("cantilever", "load.alpha=10", "solver.steps=1", "solver.max_step=1",
+                  "solver.min_step=0.9", "solver.max_iterations=8")
+    assert r["error"] is None
+    assert r["solver"]["proximal_activations"] == 1
+    last = r["states"][-1]
+    assert last["how"] == "proximal" and last["certified"] and last["stable"]
+    exact = elastica.inextensible_cantilever_tip(10.0)
+    assert abs(r["tip"]["u_y"] - exact["u_y"]) < 1e-3
+
+
+def test_failure_names_load_level_and_keeps_converged_states(tmp_path):
+    args = ["--set", "load.alpha=10", "--set", "solver.max_iterations=2",
+            "--set", "solver.steps=4", "--set", "solver.min_step=0.1",
+            "--set", "solver.stabilisation='none'"]
+    p = subprocess.run([sys.executable, "-m", "fenics_fiber.cli", "run",
+                        str(SCENES / "cantilever.toml"), *args, "--out", str(tmp_path)],
+                       capture_output=True, text=True, cwd=ROOT)
+    assert p.returncode == 3, p.stderr
+    assert "no converged equilibrium at load" in p.stderr and "Traceback" not in p.stderr
+    doc = json.loads((tmp_path / "results.json").read_text())
+    assert doc["error"]["load"] > doc["error"]["last_converged_load"] >= 0
+    assert doc["states"] and doc["states"][-1]["load"] == doc["error"]["last_converged_load"]
+    assert all(s["certified"] for s in doc["states"])
+    assert doc["stable"] is False or doc["states"][-1]["load"] < 1.0
