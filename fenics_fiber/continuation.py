@@ -311,7 +311,7 @@ class Continuation:
         total = abs(span)
         step = min(1.0 / o["steps"], o["max_step"]) * total
         prev_x, prev_step = None, None
-        retries = 0
+        retries, step_before_retries = 0, step
         if not self.states:
             self.set_load(lam)
             self.problem.lam = lam
@@ -359,6 +359,8 @@ class Continuation:
                     step * o["cut"] >= o["min_step"] * total:
                 # a long step may have jumped onto another (unstable) branch: retry shorter
                 # before calling it a critical point of the path
+                if retries == 0:
+                    step_before_retries = step
                 retries += 1
                 self.stats.cutbacks += 1
                 self.x.array[:] = x_conv
@@ -389,6 +391,7 @@ class Continuation:
                                           "unstable_state", "load": target})
                 if switched is not None:
                     state = switched
+                    step = max(step, step_before_retries)   # the retries were for the path
             if not state.certified:
                 self.stats.events.append({"event": "uncertified", "load": target,
                                           "residual": state.residual})

@@ -109,7 +109,7 @@ SCHEMA: dict[str, dict[str, Field]] = {
                      "a number >= 1"),
         "cut": _num("step cut factor after a failure", 0.5, lambda v: 0 < v < 1,
                     "a number in (0, 1)"),
-        "fast_iterations": _int("Newton iterations counted as fast convergence", 4, 1),
+        "fast_iterations": _int("Newton iterations counted as fast convergence", 6, 1),
         "max_iterations": _int("Newton iteration limit per step", 25, 2),
         "rtol": _num("Newton relative tolerance (incremental criterion)", 1e-10,
                      lambda v: 0 < v < 1, "a number in (0, 1)"),

@@ -81,3 +81,8 @@ def test_scene_reference_lists_every_key():
     for sec, fields in scene.SCHEMA.items():
         for key in fields:
             assert f"`{sec}.{key}`" in text
+
+
+def test_scene_reference_doc_is_current():
+    doc = (ROOT / "docs" / "scene-reference.md").read_text()
+    assert scene.reference_text() in doc, "regenerate docs/scene-reference.md (see its header)"
