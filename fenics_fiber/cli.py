@@ -11,6 +11,7 @@ import time
 from pathlib import Path
 
 from . import __version__
+from .network import NetworkError
 from .scene import SceneError
 
 
@@ -23,6 +24,12 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="override a scene key, e.g. --set load.alpha=10 (TOML value)")
     r.add_argument("--out", required=True, help="output directory")
+    n = sub.add_parser("network", help="generate a scene's network: DIR/network.geom.json, "
+                       "network.json (statistics), network.png, network.msh")
+    n.add_argument("scene", help="scene file (TOML) with geometry.type = 'network'")
+    n.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
+    n.add_argument("--out", required=True, help="output directory")
+    n.add_argument("--no-mesh", action="store_true", help="skip the gmsh mesh (network.msh)")
     sub.add_parser("scene-keys", help="print the scene key reference (markdown)")
     return p
 
@@ -30,6 +37,10 @@ def _parser() -> argparse.ArgumentParser:
 def run_command(scene_path: str, overrides: list[str], out: str) -> int:
     from . import scene as scene_mod
     resolved = scene_mod.load(scene_path, overrides)   # bad input fails before MPI starts
+    if resolved["geometry"]["type"] == "network":
+        raise SceneError("geometry.type", "solving a network scene (the contraction-recovery "
+                         "program) is not built yet; `fenics-fiber network` generates and "
+                         "meshes it", "network")
     _quiet()
     from . import compat, single_beam
     from .io import write_json
@@ -53,6 +64,41 @@ def run_command(scene_path: str, overrides: list[str], out: str) -> int:
     return 0
 
 
+def network_command(scene_path: str, overrides: list[str], out: str, mesh: bool) -> int:
+    from . import scene as scene_mod
+    resolved = scene_mod.load(scene_path, overrides)
+    if resolved["geometry"]["type"] != "network":
+        raise SceneError("geometry.type", "the network command needs geometry.type = 'network'",
+                         resolved["geometry"]["type"])
+    from . import network, plots
+    from .io import save_network, write_json
+    out_dir = Path(out)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    p = resolved["network"]
+    timing = {}
+    t0 = time.perf_counter()
+    net = network.cut_inclusion(network.generate(p), resolved["inclusion"]["diameter"],
+                                p["min_segment"] * p["fiber_length"])
+    timing["generate"] = time.perf_counter() - t0
+    stats = network.statistics(net)
+    save_network(net, out_dir / "network.geom.json", p)
+    if mesh:
+        from .network_mesh import write_msh
+        t0 = time.perf_counter()
+        write_msh(net, out_dir / "network.msh", p["elements_per_segment"])
+        timing["mesh"] = time.perf_counter() - t0
+    plots.network_png(net, out_dir / "network.png",
+                      f"seed {p['seed']}: {stats['n_segments']} segments, <z> = "
+                      f"{stats['mean_connectivity']:.3f}, {stats['n_attachment_nodes']} "
+                      f"attachment nodes")
+    write_json(out_dir / "network.json", {"scene": resolved, "versions": {
+        "fenics_fiber": __version__}, "timing": timing, **stats})
+    print(f"network seed {p['seed']}: {stats['n_nodes']} nodes, {stats['n_segments']} segments, "
+          f"mean connectivity {stats['mean_connectivity']:.3f}, "
+          f"{stats['n_attachment_nodes']} attachment nodes; wrote {out_dir}")
+    return 0
+
+
 def _quiet():
     """Silence the JIT's INFO chatter and dolfinx's C++ warnings: failures are reported by us."""
     import logging
@@ -69,8 +115,10 @@ def main(argv: list[str] | None = None) -> int:
             from .scene import reference_text
             print(reference_text())
             return 0
+        if args.command == "network":
+            return network_command(args.scene, args.set, args.out, not args.no_mesh)
         return run_command(args.scene, args.set, args.out)
-    except SceneError as err:
+    except (SceneError, NetworkError) as err:
         print(f"fenics-fiber: error: {err}", file=sys.stderr)
         return 2
 

@@ -101,20 +101,40 @@ def original_vertex_index(mesh) -> np.ndarray:
 
 
 def geometry_dofmap(mesh) -> np.ndarray:
+    """(cells, nodes per cell) geometry node indices; the cell's vertices come first."""
     dm = mesh.geometry.dofmap
-    return np.asarray(dm.array if LEGACY else dm).reshape(-1, 2)
+    if LEGACY:
+        return np.asarray(dm.array).reshape(dm.num_nodes, -1)
+    return np.asarray(dm)
 
 
 def vertex_of_geometry_node(mesh) -> np.ndarray:
-    """Map geometry node -> topology vertex (P1 geometry: a permutation)."""
+    """Map geometry node -> topology vertex (-1 for nodes that are not vertices)."""
     tdim = mesh.topology.dim
     mesh.topology.create_connectivity(tdim, 0)
     c2v = mesh.topology.connectivity(tdim, 0)
     g = geometry_dofmap(mesh)
-    out = np.empty(mesh.geometry.x.shape[0], dtype=np.int32)
+    out = -np.ones(mesh.geometry.x.shape[0], dtype=np.int32)
     for c in range(g.shape[0]):
-        out[g[c]] = c2v.links(c)
+        v = c2v.links(c)
+        out[g[c, :len(v)]] = v
     return out
+
+
+def vertex_coordinates_by_vertex(mesh) -> np.ndarray:
+    """(local vertices, 2) coordinates indexed by topology vertex."""
+    g2v = vertex_of_geometry_node(mesh)
+    n = mesh.topology.index_map(0).size_local + mesh.topology.index_map(0).num_ghosts
+    out = np.empty((n, 2))
+    ok = g2v >= 0
+    out[g2v[ok]] = mesh.geometry.x[ok, :2]
+    return out
+
+
+def gmshio():
+    """dolfinx's gmsh interface module (0.5 needs the explicit submodule import)."""
+    from dolfinx.io import gmshio as module
+    return module
 
 
 def xdmf_file(comm, path, mode="w"):

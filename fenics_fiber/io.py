@@ -70,3 +70,31 @@ def write_json(path: Path, data: dict):
     tmp = path.with_suffix(path.suffix + ".tmp")
     tmp.write_text(json.dumps(_clean(data), indent=1))
     tmp.replace(path)
+
+
+NETWORK_FORMAT = "fenics_fiber.network/1"
+
+
+def save_network(net, path: Path, scene: dict | None = None):
+    """Network geometry as JSON (format NETWORK_FORMAT, lengths in L_f):
+    {"format", "nodes": [[x, y], ...], "segments": [[i, j], ...] (0-based node indices),
+     "attachment": [i, ...], "inclusion": {"center": [x, y], "radius": R},
+     "domain_size": S (square centred on the origin), "scene": the [network] table used}.
+    Floats are written with repr precision, so load_network returns identical arrays."""
+    write_json(path, {
+        "format": NETWORK_FORMAT, "nodes": net.nodes.tolist(),
+        "segments": net.segments.tolist(), "attachment": net.attachment.tolist(),
+        "inclusion": {"center": list(net.center), "radius": net.radius},
+        "domain_size": net.domain_size, "report": net.report, "scene": scene})
+
+
+def load_network(path: Path):
+    from .network import Network
+    doc = json.loads(Path(path).read_text())
+    if doc.get("format") != NETWORK_FORMAT:
+        raise ValueError(f"{path}: not a {NETWORK_FORMAT} file")
+    return Network(np.array(doc["nodes"], dtype=float).reshape(-1, 2),
+                   np.array(doc["segments"], dtype=np.int64).reshape(-1, 2),
+                   attachment=np.array(doc["attachment"], dtype=np.int64),
+                   domain_size=doc["domain_size"], center=tuple(doc["inclusion"]["center"]),
+                   radius=doc["inclusion"]["radius"], report=doc.get("report", {}))

@@ -65,12 +65,40 @@ SCHEMA: dict[str, dict[str, Field]] = {
         "description": Field(str, "", "free text"),
     },
     "geometry": {
-        "type": _choice("beam layout", "straight", ("straight", "toggle")),
+        "type": _choice("what is simulated: a single beam layout or a fiber network", "straight",
+                        ("straight", "toggle", "network")),
         "length": _positive("straight: beam length L", 1.0),
         "angle": _num("straight: beam direction, degrees from +x", 0.0),
         "half_span": _positive("toggle: half span b of the two-member frame", 1.0),
         "rise": _positive("toggle: apex height h above the supports", 0.1),
         "elements": _int("elements per member (P2, 2-point Gauss)", 8, 1, 100000),
+    },
+    "network": {
+        "seed": _int("random seed of the network (numpy Generator)", 1, 0),
+        "domain_size": _num("side of the square domain, L_f", 23.0, lambda v: v >= 4,
+                            "a number >= 4 (a few L_f)"),
+        "fiber_length": _positive("target mean segment length L_f (the length unit)", 1.0),
+        "density": _num("realised node density, nodes per L_f^2", 2.0,
+                        lambda v: 0 < v <= 20, "a number in (0, 20]"),
+        "valency": Field(list, [0.76, 0.12, 0.08, 0.04],
+                         "probabilities of target valencies 3, 4, 5, ... (mean 3.4 by default)",
+                         lambda v: len(v) >= 1 and all(isinstance(x, (int, float)) and x >= 0
+                                                      for x in v) and sum(v) > 0,
+                         "a list of probabilities >= 0 with a positive sum"),
+        "candidates": _int("nearest neighbours looked at when linking a node", 200, 3),
+        "anneal_sweeps": _int("simulated-annealing sweeps over all nodes", 200, 0),
+        "anneal_temperature": _num("initial annealing temperature, L_f^2", 1e-3,
+                                   lambda v: v >= 0, "a number >= 0"),
+        "straighten": _num("fraction of the way each node moves toward its straightest line",
+                           0.5, lambda v: 0 <= v <= 1, "a number in [0, 1]"),
+        "crop": _num("fraction cropped from each side of the generated square", 0.15,
+                     lambda v: 0 <= v <= 0.4, "a number in [0, 0.4]"),
+        "min_segment": _num("shortest segment, L_f; shorter ones are contracted", 0.05,
+                            lambda v: 0 < v < 0.5, "a number in (0, 0.5)"),
+        "elements_per_segment": _int("beam elements per segment (3-node each)", 2, 1, 64),
+    },
+    "inclusion": {
+        "diameter": _positive("inclusion diameter D, L_f", 2.0),
     },
     "material": {
         "EA": _positive("axial stiffness", 1.0),
@@ -183,6 +211,14 @@ def _check_consistency(s: dict) -> None:
     if load["type"] == "compression" and not (sup["start"] == "clamped" and sup["end"] == "free"):
         raise SceneError("load.type", "compression (P/P_cr) is defined for a clamped-free "
                          "column: supports.start = 'clamped', supports.end = 'free'")
+    if g["type"] == "network":
+        net, inc = s["network"], s["inclusion"]
+        if inc["diameter"] >= 0.5 * net["domain_size"]:
+            raise SceneError("inclusion.diameter", f"must be smaller than half the domain "
+                             f"(network.domain_size = {net['domain_size']:g})", inc["diameter"])
+        if inc["diameter"] <= 2 * net["min_segment"]:
+            raise SceneError("inclusion.diameter", "must exceed twice network.min_segment",
+                             inc["diameter"])
     if g["type"] == "straight" and sup["start"] == "free" and sup["end"] == "free":
         raise SceneError("supports", "a straight beam free at both ends has no support")
 
