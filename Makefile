@@ -15,6 +15,7 @@ demo: setup
 
 bench: setup
 	$(PY) benchmarks/beam_convergence.py --out out/bench
+	$(PY) benchmarks/network_generation.py --out out/bench
 
 clean:
 	rm -rf out .pytest_cache

@@ -2,12 +2,15 @@
 
 One gmsh model holds every segment as a straight curve split into `elements_per_segment`
 second-order (3-node) line elements, and the inclusion disk triangulated with its boundary
-through the attachment nodes (circle arcs between them). Physical groups:
-  dim 1, tag k+1      segment k (so dolfinx cell tags give each cell its segment)
+through the attachment nodes (circle arcs between them). Physical groups of the .msh file:
+  dim 1, tag 1        the fibers (curve k+1 is segment k)
   dim 0, tag 1        attachment nodes
-  dim 2, tag 1        inclusion disk;   dim 1, tag m+1   its boundary (m = number of segments)
-dolfinx loads the fibers as a 1D mesh in 2D (gdim = 2) with cell tags (segment + 1) and vertex
-tags (1 = attachment), and the disk as a separate 2D mesh with boundary facet tags.
+  dim 2, tag 1        inclusion disk;   dim 1, tag 2   its boundary
+dolfinx loads the fibers as a 1D mesh in 2D (gdim = 2) with cell tags (segment index + 1) and
+vertex tags (1 = attachment), and the disk as a separate 2D mesh with boundary facet tags.
+The cell and vertex tags are computed from coordinates after loading: gmshio's extraction is
+quadratic in the number of physical groups (one group per segment took 580 s at 92 L_f) and
+dolfinx 0.5.2's gmshio crashes on point groups.
 """
 from __future__ import annotations
 
@@ -23,6 +26,8 @@ from .network import Network
 
 ATTACHMENT_TAG = 1
 INCLUSION_TAG = 1
+FIBER_GROUP = 1
+BOUNDARY_GROUP = 2
 
 
 @dataclass
@@ -111,12 +116,33 @@ def _set_groups(gmsh, net: Network, arcs, surface):
     """The physical groups of the module doc, for whichever parts the model holds."""
     m = len(net.segments)
     if gmsh.model.getEntities(1) and gmsh.model.getEntities(1)[0][1] <= m:
-        for k in range(m):
-            gmsh.model.addPhysicalGroup(1, [k + 1], tag=k + 1)
+        gmsh.model.addPhysicalGroup(1, list(range(1, m + 1)), tag=FIBER_GROUP)
         gmsh.model.addPhysicalGroup(0, [int(a) + 1 for a in net.attachment], tag=ATTACHMENT_TAG)
     if surface is not None:
         gmsh.model.addPhysicalGroup(2, [surface], tag=INCLUSION_TAG)
-        gmsh.model.addPhysicalGroup(1, arcs, tag=m + 1)
+        gmsh.model.addPhysicalGroup(1, arcs, tag=BOUNDARY_GROUP)
+
+
+def _segment_tags(mesh, net: Network):
+    """Cell tags = index + 1 of the segment each cell lies on (its midpoint is on the segment;
+    another segment can only pass through it at an isolated crossing point)."""
+    import dolfinx.mesh
+    from scipy.spatial import cKDTree
+    g = compat.geometry_dofmap(mesh)
+    n_cells = mesh.topology.index_map(1).size_local
+    x = mesh.geometry.x[:, :2]
+    mid = 0.5 * (x[g[:n_cells, 0]] + x[g[:n_cells, 1]])
+    a, b = net.nodes[net.segments[:, 0]], net.nodes[net.segments[:, 1]]
+    seg_mid, half = 0.5 * (a + b), 0.5 * np.hypot(*(b - a).T)
+    tree = cKDTree(seg_mid)
+    values = np.empty(n_cells, dtype=np.int32)
+    for c, cand in enumerate(tree.query_ball_point(mid, half.max() * (1 + 1e-9))):
+        cand = np.asarray(cand)
+        d = b[cand] - a[cand]
+        t = np.einsum("ij,ij->i", mid[c] - a[cand], d) / np.einsum("ij,ij->i", d, d)
+        off = mid[c] - (a[cand] + np.clip(t, 0, 1)[:, None] * d)
+        values[c] = cand[np.argmin(np.einsum("ij,ij->i", off, off))] + 1
+    return dolfinx.mesh.meshtags(mesh, 1, np.arange(n_cells, dtype=np.int32), values)
 
 
 def _attachment_tags(mesh, net: Network):
@@ -143,17 +169,15 @@ def mesh_network(net: Network, elements_per_segment: int = 2, comm=None,
     """gmsh -> dolfinx: the fiber line mesh and, if asked for, the inclusion triangles.
 
     The two parts are meshed as separate gmsh models: dolfinx 0.5.2's gmshio crashes on a
-    model with nodes outside the extracted physical groups, and on point groups (so the
-    attachment vertices are tagged after loading, by coordinates).
+    model with nodes outside the extracted physical groups.
     """
     from mpi4py import MPI
     comm = comm or MPI.COMM_WORLD
     gmshio = compat.gmshio()
     with gmsh_session() as gmsh:
         build_model(gmsh, net, elements_per_segment, inclusion=False)
-        for k in range(len(net.segments)):
-            gmsh.model.addPhysicalGroup(1, [k + 1], tag=k + 1)
-        fibers, cells = gmshio.model_to_mesh(gmsh.model, comm, 0, gdim=2)[:2]
+        gmsh.model.addPhysicalGroup(1, list(range(1, len(net.segments) + 1)), tag=FIBER_GROUP)
+        fibers = gmshio.model_to_mesh(gmsh.model, comm, 0, gdim=2)[0]
         gmsh.model.remove()
         tri = tri_facets = None
         if inclusion:
@@ -161,4 +185,5 @@ def mesh_network(net: Network, elements_per_segment: int = 2, comm=None,
             _set_groups(gmsh, net, arcs, surface)
             tri, _, tri_facets = gmshio.model_to_mesh(gmsh.model, comm, 0, gdim=2)[:3]
             gmsh.model.remove()
-    return NetworkMeshes(fibers, cells, _attachment_tags(fibers, net), tri, tri_facets)
+    return NetworkMeshes(fibers, _segment_tags(fibers, net), _attachment_tags(fibers, net),
+                         tri, tri_facets)
