@@ -37,17 +37,18 @@ def _parser() -> argparse.ArgumentParser:
 def run_command(scene_path: str, overrides: list[str], out: str) -> int:
     from . import scene as scene_mod
     resolved = scene_mod.load(scene_path, overrides)   # bad input fails before MPI starts
-    if resolved["geometry"]["type"] == "network":
-        raise SceneError("geometry.type", "solving a network scene (the contraction-recovery "
-                         "program) is not built yet; `fenics-fiber network` generates and "
-                         "meshes it", "network")
     _quiet()
-    from . import compat, single_beam
+    from . import compat
     from .io import write_json
     out_dir = Path(out)
     out_dir.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
-    result = single_beam.run(resolved, out_dir)
+    if resolved["geometry"]["type"] == "network":
+        from . import network_run
+        result = network_run.run(resolved, out_dir)
+    else:
+        from . import single_beam
+        result = single_beam.run(resolved, out_dir)
     doc = {"fenics_fiber": __version__, "scene_file": str(scene_path), "overrides": overrides,
            "scene": resolved, "versions": {"fenics_fiber": __version__} | compat.versions()}
     doc.update(result)

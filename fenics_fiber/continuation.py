@@ -74,12 +74,13 @@ class State:
     potential: float              # strain energy - lam f_ref . w
     residual: float               # undamped static residual norm (free dofs)
     residual_scale: float         # norm of the internal force vector (reactions included)
+    displacement_error_bound: float | None   # residual / |lowest eigenvalue| (serial)
     negative_eigenvalues: int | None
     min_eigenvalue: float | None
     iterations: int
     step: float
     how: str = "newton"           # initial | newton | proximal | branch_switch
-    certified: bool = False
+    certified: bool = False       # error bound <= displacement_tol (else relative residual)
     stable: bool | None = None
     extra: dict = field(default_factory=dict)   # scene observables (tip, apex, ...)
 
@@ -139,6 +140,12 @@ class Continuation:
         self.states: list[State] = []
         self.lam = 0.0
         self.serial = comm.size == 1
+
+    def begin(self, x: np.ndarray, lam: float):
+        """Start a new path (a branch) from state x at load lam; states are collected anew."""
+        self.x.array[:] = x
+        self.lam = lam
+        self.states = []
 
     # -- single solves -------------------------------------------------------------------
     def _newton(self, lam: float) -> tuple[bool, int]:
@@ -222,13 +229,19 @@ class Continuation:
             p.J(self.x, self.newton.A)
             neg = self.inertia.negative_eigenvalues(self.newton.A)
             if self.serial:
-                vals, _ = lowest_modes(self.newton.A, self.free, 1)
+                vals, _ = lowest_modes(self.newton.A, self.free, 1, negative=neg)
                 min_eig = float(vals[0])
-        tol = self.opts["residual_tol"]
-        certified = bool(residual <= tol * max(scale, 1e-300) or residual <= 1e-14)
+        # the residual alone certifies nothing when the tangent is nearly singular: with the
+        # lowest eigenvalue, residual/|lambda_min| bounds the distance to the equilibrium
+        bound = residual / abs(min_eig) if min_eig else None
+        if bound is not None:
+            certified = bound <= self.opts["displacement_tol"]
+        else:
+            certified = residual <= self.opts["residual_tol"] * max(scale, 1e-300)
         self.stats.timing["certificate"] += time.perf_counter() - t0
         return State(load=lam, energy=float(energy), potential=float(energy - work),
                      residual=float(residual), residual_scale=float(scale),
+                     displacement_error_bound=None if bound is None else float(bound),
                      negative_eigenvalues=neg, min_eigenvalue=min_eig, iterations=iterations,
                      step=step, how=how, certified=certified,
                      stable=None if neg is None else (certified and neg == 0))
@@ -341,9 +354,14 @@ class Continuation:
                     self.stats.cutbacks += 1
                     continue
                 if o["stabilisation"] == "proximal":
-                    self.stats.events.append({"event": "proximal", "load": target})
                     ok, n = self._proximal(target)
                     how = "proximal"
+                    # plain Newton found no equilibrium near the path even at the minimum
+                    # step: if the proximal one did, the path jumped (a snap)
+                    self.stats.events.append({
+                        "event": "snap" if ok else "proximal_failed", "load": target,
+                        "from_load": lam, "jump": float(np.abs(self.x.array - x_conv).max())
+                        if ok else None})
                 if not ok:
                     self.x.array[:] = x_conv
                     self.set_load(lam)

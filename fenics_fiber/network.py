@@ -234,8 +234,8 @@ def generate(p: dict) -> Network:
 
     `density` is the realised node density (nodes per L_f^2 of the cropped domain): the
     length rescale and the crop change it, so the number of generated nodes is corrected
-    multiplicatively, pass by pass (at most 5), until it is within 3%. A density that this
-    construction cannot reach (sparse networks need long links, which the rescale compresses)
+    multiplicatively, pass by pass (at most 5), until it is within 3%; the closest pass is kept
+    and must be within max(5%, 2/sqrt(nodes)). A density that this construction cannot reach (sparse networks need long links, which the rescale compresses)
     is refused.
     """
     target = p["density"]
@@ -253,7 +253,8 @@ def generate(p: dict) -> Network:
             break
         generation_density *= target / realised
     net, realised = best
-    if abs(realised / target - 1) > 0.05:
+    # a finite random network cannot hold its density closer than its sampling noise
+    if abs(realised / target - 1) > max(0.05, 2.0 / np.sqrt(len(net.nodes))):
         raise NetworkError("network.density", f"{target:g} nodes per L_f^2 cannot be "
                            f"reached with mean segment length L_f at this connectivity "
                            f"(realised {realised:.3g}); choose another density")

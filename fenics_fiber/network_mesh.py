@@ -69,8 +69,8 @@ def _circle_points(net: Network, max_arc: float):
 
 
 def build_model(gmsh, net: Network, elements_per_segment: int, fibers: bool = True,
-                inclusion: bool = True, inclusion_size: float | None = None):
-    """Create and mesh (second order) a gmsh model with the fibers and/or the inclusion.
+                inclusion: bool = True, inclusion_size: float | None = None, order: int = 2):
+    """Create and mesh a gmsh model (elements of `order`) with the fibers and/or inclusion.
 
     Point tags are node index + 1 in both parts, so a combined model shares the attachment
     points. Returns (boundary arc tags, disk surface tag or None)."""
@@ -108,7 +108,7 @@ def build_model(gmsh, net: Network, elements_per_segment: int, fibers: bool = Tr
     if inclusion:
         gmsh.option.setNumber("Mesh.CharacteristicLengthMax", inclusion_size or net.radius / 4)
     gmsh.model.mesh.generate(2 if inclusion else 1)
-    gmsh.model.mesh.setOrder(2)
+    gmsh.model.mesh.setOrder(order)
     return arcs, surface
 
 
@@ -165,8 +165,12 @@ def write_msh(net: Network, path: Path, elements_per_segment: int = 2):
 
 
 def mesh_network(net: Network, elements_per_segment: int = 2, comm=None,
-                 inclusion: bool = True) -> NetworkMeshes:
+                 inclusion: bool = True, order: int = 2) -> NetworkMeshes:
     """gmsh -> dolfinx: the fiber line mesh and, if asked for, the inclusion triangles.
+
+    order: geometry order of the dolfinx meshes. Segments are straight, so order 1 loses
+    nothing for the fibers (the solver uses it: XDMF then stores P1 fields on a P1 mesh on
+    both dolfinx versions); the unknowns are P2 whatever the geometry order.
 
     The two parts are meshed as separate gmsh models: dolfinx 0.5.2's gmshio crashes on a
     model with nodes outside the extracted physical groups.
@@ -175,13 +179,14 @@ def mesh_network(net: Network, elements_per_segment: int = 2, comm=None,
     comm = comm or MPI.COMM_WORLD
     gmshio = compat.gmshio()
     with gmsh_session() as gmsh:
-        build_model(gmsh, net, elements_per_segment, inclusion=False)
+        build_model(gmsh, net, elements_per_segment, inclusion=False, order=order)
         gmsh.model.addPhysicalGroup(1, list(range(1, len(net.segments) + 1)), tag=FIBER_GROUP)
         fibers = gmshio.model_to_mesh(gmsh.model, comm, 0, gdim=2)[0]
         gmsh.model.remove()
         tri = tri_facets = None
         if inclusion:
-            arcs, surface = build_model(gmsh, net, elements_per_segment, fibers=False)
+            arcs, surface = build_model(gmsh, net, elements_per_segment, fibers=False,
+                                        order=order)
             _set_groups(gmsh, net, arcs, surface)
             tri, _, tri_facets = gmshio.model_to_mesh(gmsh.model, comm, 0, gdim=2)[:3]
             gmsh.model.remove()

@@ -99,6 +99,8 @@ SCHEMA: dict[str, dict[str, Field]] = {
     },
     "inclusion": {
         "diameter": _positive("inclusion diameter D, L_f", 2.0),
+        "model": _choice("rigid: attachment nodes follow u = -eps_r (X - c), theta = 0",
+                         "rigid", ("rigid", "compliant")),
     },
     "material": {
         "EA": _positive("axial stiffness", 1.0),
@@ -118,7 +120,17 @@ SCHEMA: dict[str, dict[str, Field]] = {
     },
     "load": {
         "type": _choice("load program", "tip_force",
-                        ("tip_force", "compression", "apex_displacement")),
+                        ("tip_force", "compression", "apex_displacement", "contraction")),
+        "levels": Field(list, [0.04, 0.08, 0.12, 0.16, 0.21, 0.25, 0.30, 0.35, 0.40, 0.45, 0.50,
+                               0.55, 0.60],
+                        "contraction: radial engineering strains eps_r, each recovered to 0",
+                        lambda v: len(v) >= 1 and all(isinstance(x, (int, float)) and 0 < x < 1
+                                                     for x in v),
+                        "a non-empty list of strains in (0, 1) (eps_r = 1 collapses the "
+                        "inclusion)"),
+        "record_every": _num("contraction: a state is recorded at least every this much eps_r",
+                             0.02, lambda v: 0 < v <= 1, "a number in (0, 1]"),
+        "recovery": Field(bool, True, "contraction: recover to eps_r = 0 from every level"),
         "alpha": _num("tip_force: |P| L^2/EI", 1.0, lambda v: v >= 0, "a number >= 0"),
         "direction": _vector2("tip_force: direction of the dead tip force", [0.0, -1.0]),
         "ratio": _num("compression: P/P_cr, P_cr the exact critical load of this model", 1.5,
@@ -143,7 +155,11 @@ SCHEMA: dict[str, dict[str, Field]] = {
                      lambda v: 0 < v < 1, "a number in (0, 1)"),
         "atol": _num("Newton absolute tolerance (incremental criterion)", 1e-12,
                      lambda v: 0 < v < 1, "a number in (0, 1)"),
-        "residual_tol": _num("undamped static residual norm a state must meet", 1e-8,
+        "displacement_tol": _num("certificate: residual / |lowest tangent eigenvalue| (a bound "
+                                 "on the distance to the equilibrium, in length units)", 1e-6,
+                                 lambda v: v > 0, "a number > 0"),
+        "residual_tol": _num("certificate where no eigenvalue is computed (parallel): "
+                             "residual / internal force norm", 1e-8,
                              lambda v: v > 0, "a number > 0"),
         "stabilisation": _choice("fallback where plain Newton fails at the minimum step",
                                  "proximal", ("proximal", "none")),
@@ -211,8 +227,14 @@ def _check_consistency(s: dict) -> None:
     if load["type"] == "compression" and not (sup["start"] == "clamped" and sup["end"] == "free"):
         raise SceneError("load.type", "compression (P/P_cr) is defined for a clamped-free "
                          "column: supports.start = 'clamped', supports.end = 'free'")
+    if (g["type"] == "network") != (load["type"] == "contraction"):
+        raise SceneError("load.type", "a network takes load.type = 'contraction', and only a "
+                         "network does", load["type"])
     if g["type"] == "network":
         net, inc = s["network"], s["inclusion"]
+        if inc["model"] == "compliant":
+            raise SceneError("inclusion.model", "the compliant thermal inclusion is not built "
+                             "yet; use 'rigid'", "compliant")
         if inc["diameter"] >= 0.5 * net["domain_size"]:
             raise SceneError("inclusion.diameter", f"must be smaller than half the domain "
                              f"(network.domain_size = {net['domain_size']:g})", inc["diameter"])

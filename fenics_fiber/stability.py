@@ -43,11 +43,14 @@ def to_scipy(A: PETSc.Mat) -> scipy.sparse.csr_matrix:
     return scipy.sparse.csr_matrix((data, indices, indptr), shape=A.getSize())
 
 
-def lowest_modes(A: PETSc.Mat, free: np.ndarray, k: int = 1):
+def lowest_modes(A: PETSc.Mat, free: np.ndarray, k: int = 1, negative: int | None = None):
     """The k algebraically lowest eigenpairs of K restricted to the free dofs `free`.
 
     Returns (values ascending, vectors in full numbering with zeros on constrained dofs).
-    Dense for small systems, shift-invert Lanczos below the spectrum otherwise.
+    Dense up to 3,000 free dofs. Above, shift-invert Lanczos about sigma = 0-: with no
+    negative eigenvalue (`negative` = 0, from the inertia) the k eigenvalues just above sigma
+    are the lowest; otherwise the negative + k eigenvalues nearest zero are computed and the
+    lowest returned (the lowest of those, not provably the global minimum).
     """
     K = to_scipy(A)[free][:, free]
     n = K.shape[0]
@@ -56,11 +59,14 @@ def lowest_modes(A: PETSc.Mat, free: np.ndarray, k: int = 1):
         vals, vecs = np.linalg.eigh(K.toarray())
         vals, vecs = vals[:k], vecs[:, :k]
     else:
-        # shift below the spectrum: Gershgorin bound is too loose, so step down from 0
         scale = abs(K.diagonal()).max()
-        sigma = -1e-6 * scale
-        vals, vecs = scipy.sparse.linalg.eigsh(K.tocsc(), k=k, sigma=sigma, which="LA")
-        order = np.argsort(vals)
+        sigma = -1e-12 * scale
+        if negative:
+            vals, vecs = scipy.sparse.linalg.eigsh(K.tocsc(), k=min(negative + k, n - 1),
+                                                   sigma=sigma, which="LM")
+        else:
+            vals, vecs = scipy.sparse.linalg.eigsh(K.tocsc(), k=k, sigma=sigma, which="LA")
+        order = np.argsort(vals)[:k]
         vals, vecs = vals[order], vecs[:, order]
     full = np.zeros((A.getSize()[0], len(vals)))
     full[free] = vecs

@@ -19,9 +19,9 @@ def small():
     return network.cut_inclusion(network.generate(p["network"]), 2.0, 0.05)
 
 
-@pytest.mark.parametrize("eps", [1, 2])
-def test_mesh_round_trip(small, eps):
-    m = mesh_network(small, eps)
+@pytest.mark.parametrize("eps,order", [(1, 2), (2, 2), (2, 1)])
+def test_mesh_round_trip(small, eps, order):
+    m = mesh_network(small, eps, order=order)
     mesh = m.fibers
     assert mesh.geometry.dim == 2 and mesh.topology.dim == 1
     X = compat.vertex_coordinates_by_vertex(mesh)
@@ -56,7 +56,8 @@ def test_mesh_round_trip(small, eps):
     import dolfinx.fem
     import ufl
     area = dolfinx.fem.assemble_scalar(compat.form(1.0 * ufl.dx(domain=tri)))
-    assert area == pytest.approx(np.pi * small.radius**2, rel=1e-5)   # P2 geometry, h = R/4
+    exact = np.pi * small.radius**2
+    assert area == pytest.approx(exact, rel=1e-5 if order == 2 else 2e-2)   # h = R/4
     tx = tri.geometry.x[:, :2]
     for p in small.nodes[small.attachment]:
         assert np.min(np.hypot(*(tx - p).T)) < 1e-12

@@ -85,4 +85,4 @@ def test_scene_reference_lists_every_key():
 
 def test_scene_reference_doc_is_current():
     doc = (ROOT / "docs" / "scene-reference.md").read_text()
-    assert scene.reference_text() in doc, "regenerate docs/scene-reference.md (see its header)"
+    assert scene.reference_text() in doc, "run tools/scene-doc.sh"

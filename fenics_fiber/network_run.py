@@ -1,0 +1,240 @@
+"""The paper's experiment on one network: contraction of the inclusion and recovery from each level.
+
+Rigid-inclusion limit: the attachment nodes follow u = -eps_r (X - c), theta = 0 (engineering
+radial strain eps_r); the outer boundary is free. The load parameter of the continuation is
+eps_r itself. One contraction path runs through all levels (a state is recorded at least every
+`load.record_every`), its state at each level is checkpointed (memory and DIR/checkpoints/),
+and every recovery branches from that checkpoint back to eps_r = 0. A branch that cannot pass
+a load level stops with its error and keeps its converged states; the other branches still
+run. Rerunning into the same DIR skips finished branches (DIR/branches/*.json).
+"""
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+
+import dolfinx.fem
+import dolfinx.fem.petsc
+import numpy as np
+import ufl
+from mpi4py import MPI
+
+from . import beam, compat, network
+from .continuation import Continuation, ContinuationError
+from .io import BeamXDMF, save_network, write_json
+from .network_mesh import ATTACHMENT_TAG, mesh_network
+
+REGION = 2.0     # L_f: radial size of the region of interest for excess_length_2Lf
+
+
+class NetworkModel:
+    """Network, fiber mesh, beam forms and the rigid-inclusion Dirichlet data of a scene."""
+
+    def __init__(self, scene: dict, comm=MPI.COMM_WORLD):
+        p, inc = scene["network"], scene["inclusion"]
+        self.scene = scene
+        t0 = time.perf_counter()
+        self.net = network.cut_inclusion(network.generate(p), inc["diameter"],
+                                         p["min_segment"] * p["fiber_length"])
+        self.timing = {"generate": time.perf_counter() - t0}
+        t0 = time.perf_counter()
+        meshes = mesh_network(self.net, p["elements_per_segment"], comm, inclusion=False,
+                              order=1)
+        self.timing["mesh"] = time.perf_counter() - t0
+        self.mesh = meshes.fibers
+        self.forms = beam.build(self.mesh, scene["material"], scene["model"])
+        V = self.forms.V
+        self.c = np.asarray(self.net.center)
+        vt = meshes.fiber_vertices
+        attached = vt.indices[vt.values == ATTACHMENT_TAG]
+        self.attached_blocks = compat.locate_vertex_dofs(V, attached)
+        X = V.tabulate_dof_coordinates()[:, :2]
+        self._attached_X = X[self.attached_blocks] - self.c
+        self.g = dolfinx.fem.Function(V)
+        self.bcs = [dolfinx.fem.dirichletbc(self.g, self.attached_blocks)]
+        self._fibers(meshes.fiber_cells, X)
+
+    def _fibers(self, cell_tags, X):
+        """Per-segment data: end-node dof blocks, reference midpoint radius, cell -> segment."""
+        mesh, V = self.mesh, self.forms.V
+        mesh.topology.create_connectivity(1, 0)
+        c2v = mesh.topology.connectivity(1, 0)
+        n_cells = mesh.topology.index_map(1).size_local
+        vertex_block = {}
+        for c in range(n_cells):
+            dofs = V.dofmap.cell_dofs(c)
+            for j, v in enumerate(c2v.links(c)):
+                vertex_block[int(v)] = int(dofs[j])
+        vx = compat.vertex_coordinates_by_vertex(mesh)
+        index = {tuple(x): v for v, x in enumerate(vx)}
+        node_block = np.array([vertex_block[index[tuple(x)]] for x in self.net.nodes])
+        self.seg_blocks = node_block[self.net.segments]                  # (m, 2)
+        mid = self.net.nodes[self.net.segments].mean(axis=1)
+        self.seg_r = np.hypot(*(mid - self.c).T) - self.net.radius      # r_f, Lagrangian
+        order = np.argsort(cell_tags.indices)
+        self.cell_segment = cell_tags.values[order] - 1
+        V0 = compat.function_space(mesh, "DG", 0)
+        self._cell_dof = np.array([V0.dofmap.cell_dofs(c)[0] for c in range(n_cells)])
+        w = self.forms.w
+        t0 = beam.tangent(mesh)
+        a = t0 + ufl.dot(ufl.grad(ufl.as_vector([w[0], w[1]])), t0)
+        # contour length with the beam's own quadrature (strains are exact at its points)
+        self._contour_form = compat.form(ufl.sqrt(ufl.dot(a, a)) * ufl.TestFunction(V0)
+                                         * self.forms.dx)
+        self.X = X
+
+    def set_load(self, eps: float):
+        a = self.g.x.array
+        b = self.attached_blocks
+        a[3 * b] = -eps * self._attached_X[:, 0]
+        a[3 * b + 1] = -eps * self._attached_X[:, 1]
+        a[3 * b + 2] = 0.0
+
+    def excess_lengths(self) -> np.ndarray:
+        """xi_f = deformed contour length - deformed chord, per segment (L_f)."""
+        vec = dolfinx.fem.petsc.assemble_vector(self._contour_form)
+        per_cell = vec.array[self._cell_dof]
+        vec.destroy()
+        contour = np.bincount(self.cell_segment, weights=per_cell,
+                              minlength=len(self.net.segments))
+        u = self.forms.w.x.array.reshape(-1, 3)[:, :2]
+        ends = self.X[self.seg_blocks] + u[self.seg_blocks]                # (m, 2, 2)
+        chord = np.hypot(*(ends[:, 1] - ends[:, 0]).T)
+        return contour - chord
+
+    def observables(self) -> dict:
+        u = self.forms.w.x.array.reshape(-1, 3)[:, :2]
+        xi = self.excess_lengths()
+        region = (self.seg_r >= 0) & (self.seg_r < REGION)
+        return {"max_displacement": float(np.hypot(*u.T).max()),
+                "excess_length_2Lf": float(xi[region].sum())}
+
+    def effects(self) -> dict:
+        s = self.scene
+        return {"geometry": f"network, seed {s['network']['seed']}, "
+                            f"{len(self.net.segments)} segments x "
+                            f"{s['network']['elements_per_segment']} elements",
+                "kinematics": s["model"]["kinematics"],
+                "forms": ["beam_residual", "beam_jacobian", "strain_energy", "internal_force",
+                          "contour_length"]
+                         + (["axial_force_output"] if s["output"]["xdmf"] else []),
+                "supports": "free outer boundary",
+                "loads": ["rigid inclusion: prescribed radial contraction at "
+                          f"{len(self.net.attachment)} attachment nodes"],
+                "stability": "MUMPS inertia + lowest eigenpair" if s["solver"]["stability"]
+                             else "off",
+                "stabilisation": s["solver"]["stabilisation"],
+                "inclusion": "rigid",
+                "network": network.statistics(self.net),
+                "metrics": ["max_displacement", "excess_length_2Lf"]}
+
+
+def _marks(start: float, end: float, every: float, levels=()) -> list[float]:
+    """Load targets from start to end (either direction): every `every`, plus levels."""
+    n = max(int(np.ceil(abs(end - start) / every - 1e-9)), 1)
+    pts = set(np.round(np.linspace(start, end, n + 1)[1:], 12).tolist())
+    lo, hi = min(start, end), max(start, end)
+    pts |= {round(x, 12) for x in levels if lo < x <= hi}
+    return sorted(pts, reverse=end < start)
+
+
+def run(scene: dict, out: Path, comm=MPI.COMM_WORLD, progress=print) -> dict:
+    """Contraction through all levels, then recovery from each; returns the results document."""
+    t_start = time.perf_counter()
+    load = scene["load"]
+    levels = sorted(set(load["levels"]))
+    model = NetworkModel(scene, comm)
+    save_network(model.net, out / "network.geom.json", scene["network"])
+    (out / "checkpoints").mkdir(exist_ok=True)
+    (out / "branches").mkdir(exist_ok=True)
+    if scene["output"]["xdmf"]:
+        (out / "xdmf").mkdir(exist_ok=True)
+    ctx = {"phase": "contraction", "level": None, "xdmf": None}
+
+    def on_accept(state):
+        state.extra.update({"phase": ctx["phase"], "eps_r": state.load, "level": ctx["level"],
+                            "flagged": not state.stable if state.stable is not None
+                            else not state.certified})
+        state.extra.update(model.observables())
+        if ctx["xdmf"] is not None:
+            ctx["xdmf"].write(state.load)
+
+    t0 = time.perf_counter()
+    cont = Continuation(model.forms, model.bcs, model.set_load, None, scene["solver"], comm,
+                        on_accept=on_accept)
+    timing = dict(model.timing, compile=time.perf_counter() - t0)
+
+    def branch(name, start_x, start, end, targets):
+        """Run one path; returns its record (also written to DIR/branches/NAME.json)."""
+        path = out / "branches" / f"{name}.json"
+        if path.exists():
+            rec = json.loads(path.read_text())
+            if rec["status"] == "complete":
+                progress(f"  {name}: finished earlier, skipped")
+                return rec
+        ctx["xdmf"] = BeamXDMF(out / "xdmf" / f"{name}.xdmf", model.mesh, model.forms) \
+            if scene["output"]["xdmf"] else None
+        cont.begin(start_x, start)
+        t0 = time.perf_counter()
+        error = None
+        try:
+            for target in targets:
+                cont.run(target)
+                if ctx["phase"] == "contraction" and any(abs(target - lv) < 1e-12
+                                                         for lv in levels):
+                    np.save(out / "checkpoints" / f"contraction_{target:.4f}.npy",
+                            cont.x.array)
+        except ContinuationError as err:
+            error = {"message": str(err), "load": err.load, "last_converged_load": err.last_load}
+            progress(f"  {name}: STOPPED: {err}")
+        if ctx["xdmf"] is not None:
+            ctx["xdmf"].close()
+        rec = {"name": name, "phase": ctx["phase"], "level": ctx["level"],
+               "status": "failed" if error else "complete", "error": error,
+               "wall_s": time.perf_counter() - t0,
+               "states": [s.to_dict() for s in cont.states]}
+        write_json(path, rec)
+        last = rec["states"][-1]
+        progress(f"  {name}: {len(rec['states']) - 1} steps to eps_r = {last['eps_r']:.3f}, "
+                 f"energy {last['energy']:.3e}, max|u| {last['max_displacement']:.3e}, "
+                 f"{'FLAGGED' if last['flagged'] else 'certified'} ({rec['wall_s']:.1f} s)")
+        return rec
+
+    records = []
+    zero = np.zeros_like(cont.x.array)
+    progress(f"network seed {scene['network']['seed']}: {len(model.net.segments)} segments, "
+             f"{len(model.net.attachment)} attachment nodes, "
+             f"{model.forms.V.dofmap.index_map.size_global * 3} dofs")
+    contraction = branch("contraction", zero, 0.0, levels[-1],
+                         _marks(0.0, levels[-1], load["record_every"], levels))
+    records.append(contraction)
+    reached = {round(s["eps_r"], 12) for s in contraction["states"]}
+    if load["recovery"]:
+        for level in levels:
+            ckpt = out / "checkpoints" / f"contraction_{level:.4f}.npy"
+            if round(level, 12) not in reached or not ckpt.exists():
+                records.append({"name": f"recovery_{level:.4f}", "phase": "recovery",
+                                "level": level, "status": "not_started", "states": [],
+                                "error": {"message": f"contraction did not reach {level}"}})
+                continue
+            ctx.update(phase="recovery", level=level)
+            records.append(branch(f"recovery_{level:.4f}", np.load(ckpt), level, 0.0,
+                                  _marks(level, 0.0, load["record_every"])))
+    timing["total"] = time.perf_counter() - t_start
+    states = [s for r in records for s in r["states"]]
+    summary = [{"level": r["level"], "status": r["status"],
+                "final": {k: r["states"][-1][k] for k in
+                          ("eps_r", "energy", "residual", "negative_eigenvalues",
+                           "min_eigenvalue", "flagged", "max_displacement",
+                           "excess_length_2Lf")} if r["states"] else None,
+                "error": r.get("error")}
+               for r in records if r["phase"] == "recovery"]
+    return {"effects": model.effects(), "timing": timing,
+            "solver": {k: v for k, v in cont.stats.__dict__.items() if k != "timing"}
+                      | {"dofs": model.forms.V.dofmap.index_map.size_global * 3,
+                         "timing": cont.stats.timing},
+            "states": states, "recoveries": summary,
+            "branches": [{k: r[k] for k in ("name", "status", "level", "error")} | {
+                "wall_s": r.get("wall_s")} for r in records],
+            "error": next((r["error"] for r in records if r["status"] != "complete"), None)}
