@@ -1,8 +1,7 @@
 # make setup | make test | make demo | make bench   (all idempotent; each sets up what it needs)
 PY := .venv/bin/python
-OTHER_ROOT ?= /var/cache/fenics_fiber/debian-$(shell tools/other-debian-suite.sh)
 
-.PHONY: setup test test-host test-other demo bench clean
+.PHONY: setup test demo bench clean
 
 setup:
 	@tools/setup.sh
@@ -11,7 +10,8 @@ test: setup
 	@tools/run-tests.sh
 
 demo: setup
-	$(PY) demos/render_beam.py --out out/demo
+	.venv/bin/fenics-fiber run scenes/paper.toml --set "load.levels=[0.2, 0.4, 0.6]" --out out/demo/paper
+	$(PY) demos/render_beam.py --out out/demo/cantilever
 
 bench: setup
 	$(PY) benchmarks/beam_convergence.py --out out/bench

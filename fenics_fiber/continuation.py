@@ -148,7 +148,7 @@ class Continuation:
         self.states = []
 
     # -- single solves -------------------------------------------------------------------
-    def _newton(self, lam: float) -> tuple[bool, int]:
+    def solve_at(self, lam: float) -> tuple[bool, int]:
         self.set_load(lam)
         self.problem.lam = lam
         t0 = time.perf_counter()
@@ -188,7 +188,7 @@ class Continuation:
             for _ in range(500):
                 p.anchor.array[:] = self.x.array
                 p.mu = mu
-                ok, n = self._newton(lam)
+                ok, n = self.solve_at(lam)
                 total += n
                 if not ok:
                     self.x.array[:] = p.anchor.array
@@ -203,7 +203,7 @@ class Continuation:
         finally:
             p.mu = 0.0
         self.stats.proximal_iterations += total
-        ok, n = self._newton(lam)
+        ok, n = self.solve_at(lam)
         return ok, total + n
 
     def internal_force(self) -> PETSc.Vec:
@@ -263,7 +263,7 @@ class Continuation:
         def lowest(lam):
             # start from the solved state nearest in load: brentq's iterates close in
             self.x.array[:] = min(solved, key=lambda s: abs(s[0] - lam))[1]
-            if not self._newton(lam)[0]:
+            if not self.solve_at(lam)[0]:
                 raise ContinuationError("no equilibrium while locating a critical point", lam,
                                         lam_a)
             solved.append((lam, self.x.array.copy()))
@@ -298,7 +298,7 @@ class Continuation:
         origin = self.x.array.copy()
         # plain Newton from two amplitudes first, the proximal iteration last
         proximal = lambda lam: self._proximal(lam, curvature=vals[0])  # noqa: E731
-        attempts = [(a, self._newton) for a in (1.0, 10.0)] + [(1.0, proximal)]
+        attempts = [(a, self.solve_at) for a in (1.0, 10.0)] + [(1.0, proximal)]
         for amplitude, solve in attempts:
             for sign in (1.0, -1.0):
                 self.x.array[:] = origin + sign * amplitude * phi
@@ -337,7 +337,7 @@ class Continuation:
             x_conv = self.x.array.copy()
             x_pred = x_conv if prev_x is None else x_conv + (step / prev_step) * (x_conv - prev_x)
             self.x.array[:] = x_pred
-            ok, n = self._newton(target)
+            ok, n = self.solve_at(target)
             how = "newton"
             if ok and prev_x is not None and step * o["cut"] >= o["min_step"] * total:
                 # a corrector longer than the predicted increment means Newton left the path
@@ -397,12 +397,12 @@ class Continuation:
                     # branch is close; the rest of the step follows on the new branch
                     near = crit + (target - crit) * 0.1
                     self.x.array[:] = x_conv
-                    if self._newton(near)[0]:
+                    if self.solve_at(near)[0]:
                         step, target = abs(near - lam), near
                         state = self.certify(target, n, step, how)
                     else:
                         self.x.array[:] = x_conv
-                        self._newton(target)
+                        self.solve_at(target)
             if state.negative_eigenvalues:
                 switched = self._switch_branch(state)
                 self.stats.events.append({"event": "branch_switch" if switched else

@@ -53,6 +53,12 @@ class NetworkModel:
         self._attached_X = X[self.attached_blocks] - self.c
         self.g = dolfinx.fem.Function(V)
         self.bcs = [dolfinx.fem.dirichletbc(self.g, self.attached_blocks)]
+        if p["boundary"] == "clamped":
+            vx = compat.vertex_coordinates_by_vertex(self.mesh)
+            edge = np.flatnonzero(np.abs(vx).max(axis=1) > 0.5 * p["domain_size"] - 0.5)
+            self.clamped_blocks = compat.locate_vertex_dofs(V, edge)
+            self.bcs.append(dolfinx.fem.dirichletbc(dolfinx.fem.Function(V),
+                                                    self.clamped_blocks))
         self._fibers(meshes.fiber_cells, X)
 
     def _fibers(self, cell_tags, X):
@@ -119,7 +125,7 @@ class NetworkModel:
                 "forms": ["beam_residual", "beam_jacobian", "strain_energy", "internal_force",
                           "contour_length"]
                          + (["axial_force_output"] if s["output"]["xdmf"] else []),
-                "supports": "free outer boundary",
+                "supports": f"{s['network']['boundary']} outer boundary",
                 "loads": ["rigid inclusion: prescribed radial contraction at "
                           f"{len(self.net.attachment)} attachment nodes"],
                 "stability": "MUMPS inertia + lowest eigenpair" if s["solver"]["stability"]
@@ -128,6 +134,19 @@ class NetworkModel:
                 "inclusion": "rigid",
                 "network": network.statistics(self.net),
                 "metrics": ["max_displacement", "excess_length_2Lf"]}
+
+
+def perturbation_test(cont: Continuation, size: float = 1e-4, seed: int = 0) -> float:
+    """Max |w - w_0| after a random perturbation of size `size` (L_f, rad) and an undamped
+    re-solve at the same load: ~0 when the state is an isolated stable equilibrium."""
+    x0 = cont.x.array.copy()
+    rng = np.random.default_rng(seed)
+    cont.x.array[:] = x0 + size * rng.uniform(-1, 1, size=x0.shape)
+    ok, _ = cont.solve_at(cont.lam)
+    moved = float(np.abs(cont.x.array - x0).max()) if ok else float("nan")
+    cont.x.array[:] = x0
+    cont.set_load(cont.lam)
+    return moved
 
 
 def _marks(start: float, end: float, every: float, levels=()) -> list[float]:
@@ -176,6 +195,7 @@ def run(scene: dict, out: Path, comm=MPI.COMM_WORLD, progress=print) -> dict:
         ctx["xdmf"] = BeamXDMF(out / "xdmf" / f"{name}.xdmf", model.mesh, model.forms) \
             if scene["output"]["xdmf"] else None
         cont.begin(start_x, start)
+        first_event = len(cont.stats.events)
         t0 = time.perf_counter()
         error = None
         try:
@@ -190,10 +210,18 @@ def run(scene: dict, out: Path, comm=MPI.COMM_WORLD, progress=print) -> dict:
             progress(f"  {name}: STOPPED: {err}")
         if ctx["xdmf"] is not None:
             ctx["xdmf"].close()
+        states = [s.to_dict() for s in cont.states]
         rec = {"name": name, "phase": ctx["phase"], "level": ctx["level"],
                "status": "failed" if error else "complete", "error": error,
-               "wall_s": time.perf_counter() - t0,
-               "states": [s.to_dict() for s in cont.states]}
+               "wall_s": time.perf_counter() - t0, "events": cont.stats.events[first_event:],
+               "path": {"min_eigenvalue": min((s["min_eigenvalue"] for s in states
+                                               if s["min_eigenvalue"] is not None),
+                                              default=None),
+                        "max_negative_eigenvalues": max((s["negative_eigenvalues"] or 0
+                                                         for s in states), default=0)},
+               "states": states}
+        if ctx["phase"] == "recovery" and not error:
+            rec["perturbation_return"] = perturbation_test(cont)
         write_json(path, rec)
         last = rec["states"][-1]
         progress(f"  {name}: {len(rec['states']) - 1} steps to eps_r = {last['eps_r']:.3f}, "
@@ -225,9 +253,14 @@ def run(scene: dict, out: Path, comm=MPI.COMM_WORLD, progress=print) -> dict:
     states = [s for r in records for s in r["states"]]
     summary = [{"level": r["level"], "status": r["status"],
                 "final": {k: r["states"][-1][k] for k in
-                          ("eps_r", "energy", "residual", "negative_eigenvalues",
-                           "min_eigenvalue", "flagged", "max_displacement",
-                           "excess_length_2Lf")} if r["states"] else None,
+                          ("eps_r", "energy", "residual", "displacement_error_bound",
+                           "negative_eigenvalues", "min_eigenvalue", "flagged",
+                           "max_displacement", "excess_length_2Lf")} if r["states"] else None,
+                "perturbation_return": r.get("perturbation_return"),
+                "path": r.get("path"),
+                "snaps": sum(e["event"] == "snap" for e in r.get("events", [])),
+                "cutbacks_or_rejections": sum(e["event"] == "path_jump_rejected"
+                                              for e in r.get("events", [])),
                 "error": r.get("error")}
                for r in records if r["phase"] == "recovery"]
     return {"effects": model.effects(), "timing": timing,

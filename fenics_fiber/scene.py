@@ -96,6 +96,9 @@ SCHEMA: dict[str, dict[str, Field]] = {
         "min_segment": _num("shortest segment, L_f; shorter ones are contracted", 0.05,
                             lambda v: 0 < v < 0.5, "a number in (0, 0.5)"),
         "elements_per_segment": _int("beam elements per segment (3-node each)", 2, 1, 64),
+        "boundary": _choice("outer boundary: free (the paper) or clamped (u = 0, theta = 0 at "
+                            "nodes within 0.5 L_f of the domain edge, the lab's older inputs)",
+                            "free", ("free", "clamped")),
     },
     "inclusion": {
         "diameter": _positive("inclusion diameter D, L_f", 2.0),
