@@ -37,7 +37,10 @@ class ContinuationError(RuntimeError):
 
 
 class BeamProblem(compat.nonlinear_problem_class()):
-    """Residual F(w) - lam f_ref (+ proximal term when switched on) for dolfinx's NewtonSolver."""
+    """Residual F(w) - lam f_ref + mu D (w - anchor) for dolfinx's NewtonSolver.
+
+    The last term is off (mu = 0) except in the proximal iteration (D = identity on free
+    dofs) and in implicit dynamics (D = lumped mass on free dofs)."""
 
     def __init__(self, forms, bcs, f_ref: PETSc.Vec | None, **kwargs):
         super().__init__(forms.residual, forms.w, bcs, forms.jacobian, **kwargs)
@@ -47,6 +50,7 @@ class BeamProblem(compat.nonlinear_problem_class()):
         self.mu = 0.0
         self.anchor = None
         self.free_mask = None
+        self.metric = None      # D as a vector (free dofs only)
 
     def F(self, x, b):
         super().F(x, b)
@@ -55,14 +59,14 @@ class BeamProblem(compat.nonlinear_problem_class()):
         if self.mu:
             d = x.copy()
             d.axpy(-1.0, self.anchor)
-            d.pointwiseMult(d, self.free_mask)
+            d.pointwiseMult(d, self.metric)
             b.axpy(self.mu, d)
             d.destroy()
 
     def J(self, x, A):
         super().J(x, A)
         if self.mu:
-            A.setDiagonal(self.free_mask * self.mu, addv=PETSc.InsertMode.ADD_VALUES)
+            A.setDiagonal(self.metric * self.mu, addv=PETSc.InsertMode.ADD_VALUES)
             A.assemble()
 
 
@@ -133,6 +137,7 @@ class Continuation:
         self.free = np.flatnonzero(mask).astype(np.int32)
         self.problem.free_mask = self.x.duplicate()
         self.problem.free_mask.setArray(mask)
+        self.problem.metric = self.problem.free_mask
         self.f_ref = f_ref
         self._energy_form = compat.form(forms.strain_energy, form_options)
         self._fint_form = compat.form(forms.residual, form_options)

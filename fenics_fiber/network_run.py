@@ -229,6 +229,8 @@ def run(scene: dict, out: Path, comm=MPI.COMM_WORLD, progress=print) -> dict:
                  f"{'FLAGGED' if last['flagged'] else 'certified'} ({rec['wall_s']:.1f} s)")
         return rec
 
+    if scene["solver"]["path"] == "dynamic":
+        return _run_dynamic(scene, out, model, cont, ctx, levels, timing, t_start, progress)
     records = []
     zero = np.zeros_like(cont.x.array)
     progress(f"network seed {scene['network']['seed']}: {len(model.net.segments)} segments, "
@@ -270,4 +272,101 @@ def run(scene: dict, out: Path, comm=MPI.COMM_WORLD, progress=print) -> dict:
             "states": states, "recoveries": summary,
             "branches": [{k: r[k] for k in ("name", "status", "level", "error")} | {
                 "wall_s": r.get("wall_s")} for r in records],
+            "error": next((r["error"] for r in records if r["status"] != "complete"), None)}
+
+
+def _run_dynamic(scene, out, model, cont, ctx, levels, timing, t_start, progress) -> dict:
+    """Each level on its own: smooth-step contraction ramp + hold, then recovery ramp + hold,
+    each end state certified and compared with a static re-solve started from it."""
+    from .dynamics import DynamicPath, rigid_split
+    dyn = DynamicPath(cont, scene["dynamics"])
+    X = model.X
+    every = scene["load"]["record_every"]
+    records = []
+
+    def end_check(load):
+        """Static re-solve from the dynamic end state; the difference split into rigid motion."""
+        x_dyn = cont.x.array.copy()
+        dyn_state = cont.states[-1]
+        ok, n = cont.solve_at(load)
+        if not ok:
+            cont.x.array[:] = x_dyn
+            return {"converged": False}
+        static = cont.certify(load, n, 0.0, "static_resolve")
+        static.extra.update(model.observables())
+        d = (cont.x.array - x_dyn).reshape(-1, 3)
+        u_dyn = x_dyn.reshape(-1, 3)[:, :2]
+        split = rigid_split(d[:, :2], d[:, 2], X + u_dyn, model.c)
+        cont.x.array[:] = x_dyn               # the dynamic path goes on from its own state
+        return {"converged": True, "static_state": static.to_dict(), **split,
+                "energy_difference": dyn_state.energy - static.energy}
+
+    for level in levels:
+        for phase, start, end in (("contraction", 0.0, level), ("recovery", level, 0.0)):
+            name = f"dynamic_{phase}_{level:.4f}"
+            ctx.update(phase=phase, level=level, xdmf=None)
+            if phase == "contraction":
+                cont.begin(np.zeros_like(cont.x.array), 0.0)
+            else:
+                cont.begin(cont.x.array.copy(), level)
+            cont.states = []
+            model.set_load(start)
+            cont.problem.lam = start
+            t0 = time.perf_counter()
+
+            def on_state(state, t, kinetic):
+                state.extra.update({"time": t, "kinetic_energy": kinetic})
+                cont.states.append(state)
+                cont.on_accept(state)
+
+            error = None
+            on_state(cont.certify(start, 0, 0.0, "initial"), 0.0, 0.0)
+            try:
+                info = dyn.ramp(start, end, on_state, every)
+            except RuntimeError as err:
+                error = {"message": str(err)}
+                info = {}
+            rec = {"name": name, "phase": phase, "level": level,
+                   "status": "failed" if error else "complete", "error": error,
+                   "wall_s": time.perf_counter() - t0, **info,
+                   "states": [st.to_dict() for st in cont.states]}
+            if not error:
+                rec["static_resolve"] = end_check(end)
+                if phase == "recovery":
+                    rec["perturbation_return"] = perturbation_test(cont)
+            write_json(out / "branches" / f"{name}.json", rec)
+            records.append(rec)
+            last = rec["states"][-1]
+            sr = rec.get("static_resolve", {})
+            progress(f"  {name}: end energy {last['energy']:.3e}, kinetic "
+                     f"{last.get('kinetic_energy', 0):.2e}, max|u| "
+                     f"{last['max_displacement']:.3e}; static re-solve: energy "
+                     f"{sr.get('static_state', {}).get('energy', float('nan')):.3e}, "
+                     f"difference {sr.get('difference_norm', float('nan')):.2e} "
+                     f"({100 * sr.get('rigid_fraction', float('nan')):.1f}% rigid) "
+                     f"({rec['wall_s']:.1f} s)")
+            if error:
+                break
+    timing["total"] = time.perf_counter() - t_start
+    timing["dynamics"] = dyn.stats
+    summary = [{"level": r["level"], "status": r["status"],
+                "final": {k: r["states"][-1].get(k) for k in
+                          ("eps_r", "energy", "kinetic_energy", "residual",
+                           "displacement_error_bound", "negative_eigenvalues",
+                           "min_eigenvalue", "flagged", "max_displacement",
+                           "excess_length_2Lf")},
+                "static_resolve": {k: v for k, v in r.get("static_resolve", {}).items()
+                                   if k != "static_state"} | {
+                    k: r.get("static_resolve", {}).get("static_state", {}).get(k)
+                    for k in ("energy", "max_displacement", "excess_length_2Lf",
+                              "negative_eigenvalues", "flagged")},
+                "perturbation_return": r.get("perturbation_return"),
+                "error": r.get("error")}
+               for r in records if r["phase"] == "recovery"]
+    return {"effects": model.effects() | {"path": "implicit dynamics"}, "timing": timing,
+            "solver": {k: v for k, v in cont.stats.__dict__.items() if k != "timing"}
+                      | {"dofs": model.forms.V.dofmap.index_map.size_global * 3},
+            "states": [st for r in records for st in r["states"]], "recoveries": summary,
+            "branches": [{k: r[k] for k in ("name", "status", "level", "error", "wall_s")}
+                         for r in records],
             "error": next((r["error"] for r in records if r["status"] != "complete"), None)}

@@ -164,6 +164,9 @@ SCHEMA: dict[str, dict[str, Field]] = {
         "residual_tol": _num("certificate where no eigenvalue is computed (parallel): "
                              "residual / internal force norm", 1e-8,
                              lambda v: v > 0, "a number > 0"),
+        "path": _choice("network load path: static continuation, or implicit dynamics with "
+                        "the [dynamics] table (each level then contracts and recovers on its "
+                        "own ramps)", "static", ("static", "dynamic")),
         "stabilisation": _choice("fallback where plain Newton fails at the minimum step",
                                  "proximal", ("proximal", "none")),
         "proximal_weight": _positive("proximal weight mu relative to EA/L^2", 1e-2),
@@ -176,6 +179,17 @@ SCHEMA: dict[str, dict[str, Field]] = {
                                   "leave an unstable state along the critical eigenvector"),
         "branch_perturbation": _positive("smallest size of that perturbation (tried x1 and x10), in L", 1e-2),
         "critical_tolerance": _positive("relative load tolerance locating critical points", 1e-7),
+    },
+    "dynamics": {
+        "density": _positive("mass per unit volume rho (rho A per length, A = 1); mass-scaled so "
+                            "the slowest network mode is fast against the ramp", 1e-4),
+        "rotary_inertia": _positive("I/A of the section, L_f^2 (rotary mass rho I)", 1e-4),
+        "damping": _num("mass-proportional damping alpha, 1/s (the lab's inputs: 0.007)", 0.007,
+                        lambda v: v >= 0, "a number >= 0"),
+        "time_step": _positive("backward-Euler time step, s (halved where Newton fails)", 1.0),
+        "ramp_time": _positive("smooth-step load ramp duration, s", 100.0),
+        "hold_time": _num("hold at the end load after the ramp, s", 100.0, lambda v: v >= 0,
+                          "a number >= 0"),
     },
     "output": {
         "xdmf": Field(bool, True, "write u, theta, axial force per accepted step to XDMF"),
