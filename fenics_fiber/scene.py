@@ -123,7 +123,8 @@ SCHEMA: dict[str, dict[str, Field]] = {
     },
     "load": {
         "type": _choice("load program", "tip_force",
-                        ("tip_force", "compression", "apex_displacement", "contraction")),
+                        ("tip_force", "compression", "apex_displacement", "end_rotation",
+                         "contraction")),
         "levels": Field(list, [0.04, 0.08, 0.12, 0.16, 0.21, 0.25, 0.30, 0.35, 0.40, 0.45, 0.50,
                                0.55, 0.60],
                         "contraction: radial engineering strains eps_r, each recovered to 0",
@@ -139,7 +140,8 @@ SCHEMA: dict[str, dict[str, Field]] = {
         "ratio": _num("compression: P/P_cr, P_cr the exact critical load of this model", 1.5,
                       lambda v: v >= 0, "a number >= 0"),
         "imperfection": _num("compression: transverse tip force as a fraction of P", 0.0),
-        "value": _num("apex_displacement: final downward apex displacement / rise", 2.0,
+        "value": _num("apex_displacement: final downward apex displacement / rise; "
+                      "end_rotation: final end rotation, rad", 2.0,
                       lambda v: v >= 0, "a number >= 0"),
     },
     "solver": {
@@ -234,6 +236,10 @@ def _check_consistency(s: dict) -> None:
     g, load, sup = s["geometry"], s["load"], s["supports"]
     if s["solver"]["min_step"] > s["solver"]["max_step"]:
         raise SceneError("solver.min_step", "must not exceed solver.max_step")
+    if load["type"] == "end_rotation" and not (g["type"] == "straight" and
+                                               sup["start"] == "clamped"):
+        raise SceneError("load.type", "end_rotation needs a straight beam with "
+                         "supports.start = 'clamped'")
     if load["type"] == "apex_displacement" and g["type"] != "toggle":
         raise SceneError("load.type", "apex_displacement needs geometry.type = 'toggle'")
     if g["type"] == "toggle":

@@ -60,10 +60,12 @@ class BeamModel:
         for node, kind in nodes.items():
             for comp in SUPPORT_COMPONENTS[kind]:
                 bcs.append(self._bc(node, comp, 0.0))
-        if self.scene["load"]["type"] == "apex_displacement":
-            c = dolfinx.fem.Constant(self.mesh, 0.0)
-            bcs.append(self._bc("apex", "u_y", c))
-            prescribed["apex_u_y"] = c
+        for kind, node, comp in (("apex_displacement", "apex", "u_y"),
+                                 ("end_rotation", "end", "theta")):
+            if self.scene["load"]["type"] == kind:
+                c = dolfinx.fem.Constant(self.mesh, 0.0)
+                bcs.append(self._bc(node, comp, c))
+                prescribed[f"{node}_{comp}"] = c
         return bcs, prescribed
 
     def _bc(self, node, comp, value):
@@ -77,6 +79,8 @@ class BeamModel:
         load, mat, geom = self.scene["load"], self.scene["material"], self.scene["geometry"]
         if load["type"] == "apex_displacement":
             return None, {"apex_deflection": load["value"] * geom["rise"]}
+        if load["type"] == "end_rotation":
+            return None, {"end_rotation": load["value"]}
         L = geom["length"]
         phi = math.radians(geom["angle"])
         t = np.array([math.cos(phi), math.sin(phi)])
@@ -101,6 +105,8 @@ class BeamModel:
     def set_load(self, lam: float):
         if "apex_u_y" in self.prescribed:
             self.prescribed["apex_u_y"].value = -lam * self.load_info["apex_deflection"]
+        if "end_theta" in self.prescribed:
+            self.prescribed["end_theta"].value = lam * self.load_info["end_rotation"]
 
     def observables(self) -> dict:
         g = self.scene["geometry"]
@@ -120,8 +126,9 @@ class BeamModel:
             "forms": ["beam_residual", "beam_jacobian", "strain_energy", "internal_force"]
                      + (["axial_force_output"] if s["output"]["xdmf"] else []),
             "supports": dict(s["supports"]),
-            "loads": ["prescribed apex displacement"] if self.f_ref is None
-                     else ["dead tip force"],
+            "loads": {"apex_displacement": ["prescribed apex displacement"],
+                      "end_rotation": ["prescribed end rotation"]}.get(
+                          s["load"]["type"], ["dead tip force"]),
             "stability": "MUMPS inertia + lowest eigenpair" if s["solver"]["stability"]
                          else "off",
             "stabilisation": s["solver"]["stabilisation"] + " (linear-algebra term, only "
