@@ -161,7 +161,9 @@ SCHEMA: dict[str, dict[str, Field]] = {
         "atol": _num("Newton absolute tolerance (incremental criterion)", 1e-12,
                      lambda v: 0 < v < 1, "a number in (0, 1)"),
         "displacement_tol": _num("certificate: residual / |lowest tangent eigenvalue| (a bound "
-                                 "on the distance to the equilibrium, in length units)", 1e-6,
+                                 "on the distance to the equilibrium, in length units; the "
+                                 "round-off floor of the residual, ~1e-13 at 2e4 dofs, over "
+                                 "lambda_min ~1e-8 of a free network is ~1e-5)", 1e-5,
                                  lambda v: v > 0, "a number > 0"),
         "residual_tol": _num("certificate where no eigenvalue is computed (parallel): "
                              "residual / internal force norm", 1e-8,
