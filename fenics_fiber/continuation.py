@@ -40,12 +40,15 @@ class BeamProblem(compat.nonlinear_problem_class()):
     """Residual F(w) - lam f_ref + mu D (w - anchor) for dolfinx's NewtonSolver.
 
     The last term is off (mu = 0) except in the proximal iteration (D = identity on free
-    dofs) and in implicit dynamics (D = lumped mass on free dofs)."""
+    dofs) and in implicit dynamics (D = lumped mass on free dofs). `ports` = (dofs, S, target)
+    adds the linear port energy 1/2 (w[dofs] - target(lam))^T S (w[dofs] - target(lam)) of a
+    condensed elastic body (the compliant inclusion)."""
 
-    def __init__(self, forms, bcs, f_ref: PETSc.Vec | None, **kwargs):
+    def __init__(self, forms, bcs, f_ref: PETSc.Vec | None, ports=None, **kwargs):
         super().__init__(forms.residual, forms.w, bcs, forms.jacobian, **kwargs)
         self.forms = forms
         self.f_ref = f_ref
+        self.ports = ports
         self.lam = 0.0
         self.mu = 0.0
         self.anchor = None
@@ -62,9 +65,19 @@ class BeamProblem(compat.nonlinear_problem_class()):
             d.pointwiseMult(d, self.metric)
             b.axpy(self.mu, d)
             d.destroy()
+        if self.ports is not None:
+            dofs, S, target = self.ports
+            b.setValues(dofs, S @ (x.getValues(dofs) - target(self.lam)),
+                        addv=PETSc.InsertMode.ADD_VALUES)
+            b.assemble()
 
     def J(self, x, A):
         super().J(x, A)
+        if self.ports is not None:
+            dofs, S, _ = self.ports
+            A.setOption(PETSc.Mat.Option.NEW_NONZERO_ALLOCATION_ERR, False)
+            A.setValues(dofs, dofs, S, addv=PETSc.InsertMode.ADD_VALUES)
+            A.assemble()
         if self.mu:
             A.setDiagonal(self.metric * self.mu, addv=PETSc.InsertMode.ADD_VALUES)
             A.assemble()
@@ -79,12 +92,13 @@ class State:
     residual: float               # undamped static residual norm (free dofs)
     residual_scale: float         # norm of the internal force vector (reactions included)
     displacement_error_bound: float | None   # residual / |lowest eigenvalue| (serial)
+    newton_correction: float | None          # max |K^-1 r|: estimated distance to equilibrium
     negative_eigenvalues: int | None
     min_eigenvalue: float | None
     iterations: int
     step: float
     how: str = "newton"           # initial | newton | proximal | branch_switch
-    certified: bool = False       # error bound <= displacement_tol (else relative residual)
+    certified: bool = False       # Newton correction <= displacement_tol (else rel. residual)
     stable: bool | None = None
     extra: dict = field(default_factory=dict)   # scene observables (tip, apex, ...)
 
@@ -111,12 +125,12 @@ class Stats:
 
 class Continuation:
     def __init__(self, forms, bcs, set_load, f_ref, opts: dict, comm, form_options=None,
-                 on_accept=None):
+                 on_accept=None, ports=None):
         self.forms, self.bcs, self.set_load, self.opts, self.comm = forms, bcs, set_load, opts, comm
         self.on_accept = on_accept
         self.w = forms.w
         self.x = compat.petsc_vec(self.w)
-        self.problem = BeamProblem(forms, bcs, f_ref,
+        self.problem = BeamProblem(forms, bcs, f_ref, ports,
                                    **compat.nonlinear_problem_kwargs(form_options))
         self.newton = compat.newton_solver(comm, self.problem)
         self.newton.convergence_criterion = "incremental"
@@ -229,24 +243,27 @@ class Continuation:
         fint.destroy()
         energy = self.comm.allreduce(dolfinx.fem.assemble_scalar(self._energy_form))
         work = lam * self.f_ref.dot(self.x) if self.f_ref is not None else 0.0
-        neg = min_eig = None
+        neg = min_eig = correction = None
         if self.inertia is not None:
             p.J(self.x, self.newton.A)
             neg = self.inertia.negative_eigenvalues(self.newton.A)
+            correction = self.inertia.correction(b)
             if self.serial:
                 vals, _ = lowest_modes(self.newton.A, self.free, 1, negative=neg)
                 min_eig = float(vals[0])
-        # the residual alone certifies nothing when the tangent is nearly singular: with the
-        # lowest eigenvalue, residual/|lambda_min| bounds the distance to the equilibrium
+        # the residual alone certifies nothing when the tangent is nearly singular. The
+        # certificate is the Newton correction |K^-1 r| (the estimated distance to the
+        # equilibrium); residual/|lambda_min| is its worst case, reported beside it
         bound = residual / abs(min_eig) if min_eig else None
-        if bound is not None:
-            certified = bound <= self.opts["displacement_tol"]
+        if correction is not None:
+            certified = correction <= self.opts["displacement_tol"]
         else:
             certified = residual <= self.opts["residual_tol"] * max(scale, 1e-300)
         self.stats.timing["certificate"] += time.perf_counter() - t0
         return State(load=lam, energy=float(energy), potential=float(energy - work),
                      residual=float(residual), residual_scale=float(scale),
                      displacement_error_bound=None if bound is None else float(bound),
+                     newton_correction=None if correction is None else float(correction),
                      negative_eigenvalues=neg, min_eigenvalue=min_eig, iterations=iterations,
                      step=step, how=how, certified=certified,
                      stable=None if neg is None else (certified and neg == 0))

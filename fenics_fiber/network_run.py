@@ -10,6 +10,7 @@ run. Rerunning into the same DIR skips finished branches (DIR/branches/*.json).
 """
 from __future__ import annotations
 
+import hashlib
 import json
 import time
 from pathlib import Path
@@ -52,7 +53,11 @@ class NetworkModel:
         X = V.tabulate_dof_coordinates()[:, :2]
         self._attached_X = X[self.attached_blocks] - self.c
         self.g = dolfinx.fem.Function(V)
-        self.bcs = [dolfinx.fem.dirichletbc(self.g, self.attached_blocks)]
+        self.ports = None
+        if inc["model"] == "rigid":
+            self.bcs = [dolfinx.fem.dirichletbc(self.g, self.attached_blocks)]
+        else:
+            self.bcs = []
         if p["boundary"] == "clamped":
             vx = compat.vertex_coordinates_by_vertex(self.mesh)
             edge = np.flatnonzero(np.abs(vx).max(axis=1) > 0.5 * p["domain_size"] - 0.5)
@@ -60,6 +65,25 @@ class NetworkModel:
             self.bcs.append(dolfinx.fem.dirichletbc(dolfinx.fem.Function(V),
                                                     self.clamped_blocks))
         self._fibers(meshes.fiber_cells, X)
+        if inc["model"] == "compliant":
+            self._compliant(inc, comm)
+
+    def _compliant(self, inc, comm):
+        """Port stiffness of the elastic disk at the attachment nodes (fenics_fiber.inclusion)."""
+        from .inclusion import port_stiffness
+        t0 = time.perf_counter()
+        S = port_stiffness(self.net, inc["stiffness_ratio"], self.scene["material"]["EA"],
+                           inc["poisson"], comm, inc["mesh_size"] or None)
+        blocks = self.node_block[self.net.attachment]
+        dofs = (3 * blocks[:, None] + np.arange(3)).ravel().astype(np.int32)
+        rel = self.net.nodes[self.net.attachment] - self.c
+
+        def target(eps):
+            q = np.zeros((len(blocks), 3))
+            q[:, :2] = -eps * rel
+            return q.ravel()
+        self.ports = (dofs, S, target)
+        self.timing["inclusion"] = time.perf_counter() - t0
 
     def _fibers(self, cell_tags, X):
         """Per-segment data: end-node dof blocks, reference midpoint radius, cell -> segment."""
@@ -74,8 +98,8 @@ class NetworkModel:
                 vertex_block[int(v)] = int(dofs[j])
         vx = compat.vertex_coordinates_by_vertex(mesh)
         index = {tuple(x): v for v, x in enumerate(vx)}
-        node_block = np.array([vertex_block[index[tuple(x)]] for x in self.net.nodes])
-        self.seg_blocks = node_block[self.net.segments]                  # (m, 2)
+        self.node_block = np.array([vertex_block[index[tuple(x)]] for x in self.net.nodes])
+        self.seg_blocks = self.node_block[self.net.segments]             # (m, 2)
         mid = self.net.nodes[self.net.segments].mean(axis=1)
         self.seg_r = np.hypot(*(mid - self.c).T) - self.net.radius      # r_f, Lagrangian
         order = np.argsort(cell_tags.indices)
@@ -127,11 +151,14 @@ class NetworkModel:
                          + (["axial_force_output"] if s["output"]["xdmf"] else []),
                 "supports": f"{s['network']['boundary']} outer boundary",
                 "loads": ["rigid inclusion: prescribed radial contraction at "
-                          f"{len(self.net.attachment)} attachment nodes"],
+                          f"{len(self.net.attachment)} attachment nodes"] if not self.ports
+                         else ["thermal contraction of the elastic inclusion"],
                 "stability": "MUMPS inertia + lowest eigenpair" if s["solver"]["stability"]
                              else "off",
                 "stabilisation": s["solver"]["stabilisation"],
-                "inclusion": "rigid",
+                "inclusion": s["inclusion"]["model"] + (
+                    f" (stiffness ratio {s['inclusion']['stiffness_ratio']:g}, condensed at "
+                    f"{len(self.net.attachment)} ports)" if self.ports else ""),
                 "network": network.statistics(self.net),
                 "metrics": ["max_displacement", "excess_length_2Lf"]}
 
@@ -162,6 +189,12 @@ def run(scene: dict, out: Path, comm=MPI.COMM_WORLD, progress=print) -> dict:
     """Contraction through all levels, then recovery from each; returns the results document."""
     t_start = time.perf_counter()
     load = scene["load"]
+    # a rerun reuses a finished branch only if it was made by the same scene (levels aside:
+    # they decide which branches exist, not what a branch computes)
+    scene_hash = hashlib.sha1(json.dumps(
+        {k: v for k, v in scene.items() if k != "load"} | {"load": {
+            k: v for k, v in load.items() if k != "levels"}}, sort_keys=True).encode()
+    ).hexdigest()
     levels = sorted(set(load["levels"]))
     model = NetworkModel(scene, comm)
     save_network(model.net, out / "network.geom.json", scene["network"])
@@ -181,7 +214,7 @@ def run(scene: dict, out: Path, comm=MPI.COMM_WORLD, progress=print) -> dict:
 
     t0 = time.perf_counter()
     cont = Continuation(model.forms, model.bcs, model.set_load, None, scene["solver"], comm,
-                        on_accept=on_accept)
+                        on_accept=on_accept, ports=model.ports)
     timing = dict(model.timing, compile=time.perf_counter() - t0)
 
     def branch(name, start_x, start, end, targets):
@@ -189,7 +222,7 @@ def run(scene: dict, out: Path, comm=MPI.COMM_WORLD, progress=print) -> dict:
         path = out / "branches" / f"{name}.json"
         if path.exists():
             rec = json.loads(path.read_text())
-            if rec["status"] == "complete":
+            if rec["status"] == "complete" and rec.get("scene_hash") == scene_hash:
                 progress(f"  {name}: finished earlier, skipped")
                 return rec
         ctx["xdmf"] = BeamXDMF(out / "xdmf" / f"{name}.xdmf", model.mesh, model.forms) \
@@ -213,6 +246,7 @@ def run(scene: dict, out: Path, comm=MPI.COMM_WORLD, progress=print) -> dict:
         states = [s.to_dict() for s in cont.states]
         rec = {"name": name, "phase": ctx["phase"], "level": ctx["level"],
                "status": "failed" if error else "complete", "error": error,
+               "scene_hash": scene_hash,
                "wall_s": time.perf_counter() - t0, "events": cont.stats.events[first_event:],
                "path": {"min_eigenvalue": min((s["min_eigenvalue"] for s in states
                                                if s["min_eigenvalue"] is not None),

@@ -102,8 +102,15 @@ SCHEMA: dict[str, dict[str, Field]] = {
     },
     "inclusion": {
         "diameter": _positive("inclusion diameter D, L_f", 2.0),
-        "model": _choice("rigid: attachment nodes follow u = -eps_r (X - c), theta = 0",
+        "model": _choice("rigid: attachment nodes follow u = -eps_r (X - c), theta = 0; "
+                         "compliant: elastic disk with a thermal eigenstrain, rigid cross-links",
                          "rigid", ("rigid", "compliant")),
+        "stiffness_ratio": _positive("compliant: disk Young's modulus x L_f^2 / fiber EA (unit "
+                                     "thickness, plane stress)", 1e8),
+        "poisson": _num("compliant: disk Poisson ratio", 0.3, lambda v: -1 < v < 0.5,
+                        "a number in (-1, 0.5)"),
+        "mesh_size": _num("compliant: triangle size in the disk, L_f (0: radius / 4)", 0.0,
+                          lambda v: v >= 0, "a number >= 0"),
     },
     "material": {
         "EA": _positive("axial stiffness", 1.0),
@@ -160,11 +167,10 @@ SCHEMA: dict[str, dict[str, Field]] = {
                      lambda v: 0 < v < 1, "a number in (0, 1)"),
         "atol": _num("Newton absolute tolerance (incremental criterion)", 1e-12,
                      lambda v: 0 < v < 1, "a number in (0, 1)"),
-        "displacement_tol": _num("certificate: residual / |lowest tangent eigenvalue| (a bound "
-                                 "on the distance to the equilibrium, in length units; the "
-                                 "round-off floor of the residual, ~1e-13 at 2e4 dofs, over "
-                                 "lambda_min ~1e-8 of a free network is ~1e-5)", 1e-5,
-                                 lambda v: v > 0, "a number > 0"),
+        "displacement_tol": _num("certificate: the Newton correction max |K^-1 r| at the state "
+                                 "(its estimated distance to the equilibrium, length units); "
+                                 "residual/|lambda_min|, its worst case, is reported beside it",
+                                 1e-8, lambda v: v > 0, "a number > 0"),
         "residual_tol": _num("certificate where no eigenvalue is computed (parallel): "
                              "residual / internal force norm", 1e-8,
                              lambda v: v > 0, "a number > 0"),
@@ -257,9 +263,6 @@ def _check_consistency(s: dict) -> None:
                          "network does", load["type"])
     if g["type"] == "network":
         net, inc = s["network"], s["inclusion"]
-        if inc["model"] == "compliant":
-            raise SceneError("inclusion.model", "the compliant thermal inclusion is not built "
-                             "yet; use 'rigid'", "compliant")
         if inc["diameter"] >= 0.5 * net["domain_size"]:
             raise SceneError("inclusion.diameter", f"must be smaller than half the domain "
                              f"(network.domain_size = {net['domain_size']:g})", inc["diameter"])

@@ -34,6 +34,15 @@ class InertiaCounter:
         pc.setUp()
         return int(F.getMumpsInfog(12))
 
+    def correction(self, r: PETSc.Vec) -> float:
+        """max |K^-1 r| with the factorisation of the last negative_eigenvalues call: the
+        Newton correction, i.e. the estimated distance of the state to the equilibrium."""
+        d = r.duplicate()
+        self.ksp.solve(r, d)
+        value = d.norm(PETSc.NormType.INFINITY)
+        d.destroy()
+        return value
+
     def destroy(self):
         self.ksp.destroy()
 
