@@ -34,6 +34,8 @@ def main():
     ap.add_argument("--level", type=float, default=0.3)
     args = ap.parse_args()
     logging.getLogger().addFilter(lambda rec: rec.levelno >= logging.WARNING)
+    import dolfinx.log
+    dolfinx.log.set_log_level(dolfinx.log.LogLevel.ERROR)
     base = [f"network.domain_size={args.size}", f"load.levels=[{args.level}]",
             "load.recovery=false", "output.xdmf=false"]
     work = Path(args.out) / "inclusion_stiffness"
