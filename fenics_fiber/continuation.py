@@ -49,6 +49,7 @@ class BeamProblem(compat.nonlinear_problem_class()):
         self.forms = forms
         self.f_ref = f_ref
         self.ports = ports
+        self.timing = {"residual": 0.0, "jacobian": 0.0}   # assembly wall seconds
         self.lam = 0.0
         self.mu = 0.0
         self.anchor = None
@@ -56,6 +57,7 @@ class BeamProblem(compat.nonlinear_problem_class()):
         self.metric = None      # D as a vector (free dofs only)
 
     def F(self, x, b):
+        t0 = time.perf_counter()
         super().F(x, b)
         if self.f_ref is not None and self.lam != 0.0:
             b.axpy(-self.lam, self.f_ref)
@@ -70,8 +72,10 @@ class BeamProblem(compat.nonlinear_problem_class()):
             b.setValues(dofs, S @ (x.getValues(dofs) - target(self.lam)),
                         addv=PETSc.InsertMode.ADD_VALUES)
             b.assemble()
+        self.timing["residual"] += time.perf_counter() - t0
 
     def J(self, x, A):
+        t0 = time.perf_counter()
         super().J(x, A)
         if self.ports is not None:
             dofs, S, _ = self.ports
@@ -81,6 +85,7 @@ class BeamProblem(compat.nonlinear_problem_class()):
         if self.mu:
             A.setDiagonal(self.metric * self.mu, addv=PETSc.InsertMode.ADD_VALUES)
             A.assemble()
+        self.timing["jacobian"] += time.perf_counter() - t0
 
 
 @dataclass
@@ -119,8 +124,9 @@ class Stats:
     branch_switches: int = 0
     critical_points: list = field(default_factory=list)
     events: list = field(default_factory=list)
-    timing: dict = field(default_factory=lambda: {"newton": 0.0, "certificate": 0.0,
-                                                  "critical_search": 0.0})
+    timing: dict = field(default_factory=lambda: {
+        "newton": 0.0, "newton.residual": 0.0, "newton.jacobian": 0.0, "certificate": 0.0,
+        "critical_search": 0.0})
 
 
 class Continuation:
@@ -171,11 +177,14 @@ class Continuation:
         self.set_load(lam)
         self.problem.lam = lam
         t0 = time.perf_counter()
+        r0, j0 = self.problem.timing["residual"], self.problem.timing["jacobian"]
         try:
             n, ok = self.newton.solve(self.w)
         except RuntimeError:
             n, ok = self.opts["max_iterations"], False
         self.stats.timing["newton"] += time.perf_counter() - t0
+        self.stats.timing["newton.residual"] += self.problem.timing["residual"] - r0
+        self.stats.timing["newton.jacobian"] += self.problem.timing["jacobian"] - j0
         self.stats.newton_iterations += n
         ok = bool(ok) and np.all(np.isfinite(self.x.array))
         if not ok:

@@ -109,9 +109,12 @@ class NetworkModel:
         w = self.forms.w
         t0 = beam.tangent(mesh)
         a = t0 + ufl.dot(ufl.grad(ufl.as_vector([w[0], w[1]])), t0)
-        # contour length with the beam's own quadrature (strains are exact at its points)
-        self._contour_form = compat.form(ufl.sqrt(ufl.dot(a, a)) * ufl.TestFunction(V0)
-                                         * self.forms.dx)
+        # contour length and axial force with the beam's own quadrature (its strains are
+        # exact at the Gauss points only)
+        v0 = ufl.TestFunction(V0)
+        self._contour_form = compat.form(ufl.sqrt(ufl.dot(a, a)) * v0 * self.forms.dx)
+        self._force_form = compat.form(self.forms.axial_force * v0 * self.forms.dx)
+        self.seg_length = self.net.lengths()
         self.X = X
 
     def set_load(self, eps: float):
@@ -121,13 +124,20 @@ class NetworkModel:
         a[3 * b + 1] = -eps * self._attached_X[:, 1]
         a[3 * b + 2] = 0.0
 
-    def excess_lengths(self) -> np.ndarray:
-        """xi_f = deformed contour length - deformed chord, per segment (L_f)."""
-        vec = dolfinx.fem.petsc.assemble_vector(self._contour_form)
+    def _per_segment(self, form) -> np.ndarray:
+        """Sum over each segment's cells of a DG0-tested cell integral."""
+        vec = dolfinx.fem.petsc.assemble_vector(form)
         per_cell = vec.array[self._cell_dof]
         vec.destroy()
-        contour = np.bincount(self.cell_segment, weights=per_cell,
-                              minlength=len(self.net.segments))
+        return np.bincount(self.cell_segment, weights=per_cell, minlength=len(self.net.segments))
+
+    def axial_forces(self) -> np.ndarray:
+        """Length-averaged axial force EA eps of each segment (reference length)."""
+        return self._per_segment(self._force_form) / self.seg_length
+
+    def excess_lengths(self) -> np.ndarray:
+        """xi_f = deformed contour length - deformed chord, per segment (L_f)."""
+        contour = self._per_segment(self._contour_form)
         u = self.forms.w.x.array.reshape(-1, 3)[:, :2]
         ends = self.X[self.seg_blocks] + u[self.seg_blocks]                # (m, 2, 2)
         chord = np.hypot(*(ends[:, 1] - ends[:, 0]).T)
@@ -137,8 +147,17 @@ class NetworkModel:
         u = self.forms.w.x.array.reshape(-1, 3)[:, :2]
         xi = self.excess_lengths()
         region = (self.seg_r >= 0) & (self.seg_r < REGION)
+        N = self.axial_forces()
+        m = self.scene["metrics"]
+        threshold = max(m["tension_threshold"] * np.abs(N).max(), m["force_floor"])
+        L_t = self.seg_length[region].sum()
         return {"max_displacement": float(np.hypot(*u.T).max()),
-                "excess_length_2Lf": float(xi[region].sum())}
+                "excess_length_2Lf": float(xi[region].sum()),
+                "tension_fraction_2Lf": float(self.seg_length[region & (N > threshold)].sum()
+                                              / L_t),
+                "compression_fraction_2Lf": float(
+                    self.seg_length[region & (N < -threshold)].sum() / L_t),
+                "force_threshold": float(threshold)}
 
     def effects(self) -> dict:
         s = self.scene
@@ -160,7 +179,8 @@ class NetworkModel:
                     f" (stiffness ratio {s['inclusion']['stiffness_ratio']:g}, condensed at "
                     f"{len(self.net.attachment)} ports)" if self.ports else ""),
                 "network": network.statistics(self.net),
-                "metrics": ["max_displacement", "excess_length_2Lf"]}
+                "metrics": ["max_displacement", "excess_length_2Lf", "tension_fraction_2Lf",
+                            "compression_fraction_2Lf"]}
 
 
 def perturbation_test(cont: Continuation, size: float = 1e-4, seed: int = 0) -> float:
@@ -289,9 +309,11 @@ def run(scene: dict, out: Path, comm=MPI.COMM_WORLD, progress=print) -> dict:
     states = [s for r in records for s in r["states"]]
     summary = [{"level": r["level"], "status": r["status"],
                 "final": {k: r["states"][-1][k] for k in
-                          ("eps_r", "energy", "residual", "displacement_error_bound",
-                           "negative_eigenvalues", "min_eigenvalue", "flagged",
-                           "max_displacement", "excess_length_2Lf")} if r["states"] else None,
+                          ("eps_r", "energy", "residual", "newton_correction",
+                           "displacement_error_bound", "negative_eigenvalues",
+                           "min_eigenvalue", "flagged", "max_displacement",
+                           "excess_length_2Lf", "tension_fraction_2Lf",
+                           "compression_fraction_2Lf")} if r["states"] else None,
                 "perturbation_return": r.get("perturbation_return"),
                 "path": r.get("path"),
                 "snaps": sum(e["event"] == "snap" for e in r.get("events", [])),

@@ -201,6 +201,15 @@ SCHEMA: dict[str, dict[str, Field]] = {
         "hold_time": _num("hold at the end load after the ramp, s", 100.0, lambda v: v >= 0,
                           "a number >= 0"),
     },
+    "metrics": {
+        "tension_threshold": _num("a segment is in tension (compression) when its length-"
+                                  "averaged axial force exceeds this fraction of the largest "
+                                  "|force| in the state (round-off alone puts ~30% of an "
+                                  "unstressed network 'in tension' without one)", 1e-6,
+                                  lambda v: 0 <= v < 1, "a number in [0, 1)"),
+        "force_floor": _num("absolute force floor of that threshold, EA units", 1e-12,
+                            lambda v: v >= 0, "a number >= 0"),
+    },
     "output": {
         "xdmf": Field(bool, True, "write u, theta, axial force per accepted step to XDMF"),
     },

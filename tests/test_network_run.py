@@ -112,3 +112,18 @@ def test_strain_of_one_is_refused():
     with pytest.raises(scene.SceneError) as err:
         scene.load(SCENES / "paper.toml", ["load.levels=[0.5, 1.0]"])
     assert err.value.key == "load.levels"
+
+
+def test_tension_fractions_use_a_threshold(two_levels):
+    r, _ = two_levels
+    for s in r["states"]:
+        t, c = s["tension_fraction_2Lf"], s["compression_fraction_2Lf"]
+        assert 0 <= t <= 1 and 0 <= c <= 1 and t + c <= 1 + 1e-12
+        assert s["force_threshold"] >= 1e-12
+    contracted = [s for s in r["states"] if s["phase"] == "contraction" and s["eps_r"] > 0.05]
+    assert all(s["tension_fraction_2Lf"] + s["compression_fraction_2Lf"] > 0.5
+               for s in contracted)
+    # the recovered, unstressed network: round-off forces fall below the floor
+    recovered = [s for s in r["states"] if s["phase"] == "recovery" and s["eps_r"] == 0.0]
+    assert all(s["tension_fraction_2Lf"] == 0 and s["compression_fraction_2Lf"] == 0
+               for s in recovered)
