@@ -77,7 +77,7 @@ class DynamicPath:
         t0_wall = time.perf_counter()
         T, hold, dt0, alpha = o["ramp_time"], o["hold_time"], o["time_step"], o["damping"]
         v = np.zeros_like(cont.x.array)
-        t, next_record = 0.0, record_every
+        t, next_record, next_hold = 0.0, record_every, T
         p.metric = self.metric
         p.anchor = cont.x.copy()
         try:
@@ -103,11 +103,17 @@ class DynamicPath:
                 t += dt
                 self.stats["time_steps"] += 1
                 progress = abs(load - start) / max(abs(end - start), 1e-300)
-                if progress >= next_record - 1e-12 or t >= T + hold - 1e-12:
+                in_hold = t >= T - 1e-12
+                # record every `record_every` of the load during the ramp, ten times in the hold
+                if (not in_hold and progress >= next_record - 1e-12) or \
+                        (in_hold and t >= next_hold - 1e-12):
                     p.mu = 0.0
                     on_state(cont.certify(load, n, dt, "dynamic"), t,
                              self.kinetic_energy(v))
-                    next_record = progress + record_every if progress < 1 else 2.0
+                    if not in_hold:
+                        next_record = progress + record_every
+                    else:
+                        next_hold = t + hold / 10 if hold > 0 else float("inf")
         finally:
             p.mu = 0.0
             p.metric = p.free_mask
