@@ -11,6 +11,7 @@ test: setup
 
 demo: setup
 	.venv/bin/fenics-fiber run scenes/paper.toml --set "load.levels=[0.2, 0.4, 0.6]" --out out/demo/paper
+	$(PY) demos/render_network.py out/demo/paper --level 0.6
 	$(PY) demos/render_beam.py --out out/demo/cantilever
 
 bench: setup

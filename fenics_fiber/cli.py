@@ -45,7 +45,9 @@ def run_command(scene_path: str, overrides: list[str], out: str) -> int:
     t0 = time.perf_counter()
     if resolved["geometry"]["type"] == "network":
         from . import network_run
-        result = network_run.run(resolved, out_dir)
+        result = network_run.run(resolved, out_dir, progress=lambda line: print(line, flush=True),
+                                 step_progress=lambda line: print(line, file=sys.stderr,
+                                                                  flush=True))
     else:
         from . import single_beam
         result = single_beam.run(resolved, out_dir)

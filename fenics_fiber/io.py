@@ -23,7 +23,8 @@ class BeamXDMF:
     'time' of each step is the load parameter lam.
     """
 
-    def __init__(self, path: Path, mesh, forms):
+    def __init__(self, path: Path, mesh, forms, cell_fields: dict | None = None):
+        """cell_fields: name -> callable returning one value per local cell (DG0 output)."""
         self.mesh = mesh
         self.file = compat.xdmf_file(mesh.comm, path, "w")
         self.file.write_mesh(mesh)
@@ -37,6 +38,10 @@ class BeamXDMF:
         v0 = ufl.TestFunction(V0)
         self._N_form = compat.form(forms.axial_force * v0 * forms.dx)
         self._length = dolfinx.fem.petsc.assemble_vector(compat.form(v0 * forms.dx)).array.copy()
+        n_cells = mesh.topology.index_map(mesh.topology.dim).size_local
+        self._cell_dof = np.array([V0.dofmap.cell_dofs(c)[0] for c in range(n_cells)])
+        self._extra = {name: (dolfinx.fem.Function(V0, name=name), fn)
+                       for name, fn in (cell_fields or {}).items()}
 
     def write(self, t: float):
         compat.interpolate_expression(self.u, self._u_expr)
@@ -44,7 +49,9 @@ class BeamXDMF:
         integral = dolfinx.fem.petsc.assemble_vector(self._N_form)
         self.N.x.array[:len(self._length)] = integral.array / self._length
         integral.destroy()
-        for f in (self.u, self.theta, self.N):
+        for f, fn in self._extra.values():
+            f.x.array[self._cell_dof] = fn()
+        for f in (self.u, self.theta, self.N, *(f for f, _ in self._extra.values())):
             self.file.write_function(f, t)
 
     def close(self):
@@ -98,3 +105,26 @@ def load_network(path: Path):
                    attachment=np.array(doc["attachment"], dtype=np.int64),
                    domain_size=doc["domain_size"], center=tuple(doc["inclusion"]["center"]),
                    radius=doc["inclusion"]["radius"], report=doc.get("report", {}))
+
+
+def read_xdmf(path: Path) -> dict:
+    """The mesh and every time series of a dolfinx XDMF file, read with h5py (no dolfinx):
+    {"x": (n, 2), "cells": (m, k), "series": {name: [(time, array), ...]}}."""
+    import xml.etree.ElementTree as ET
+    import h5py
+    path = Path(path)
+    root = ET.parse(path).getroot()
+    out = {"series": {}}
+    with h5py.File(path.with_suffix(".h5")) as h5:
+        out["x"] = h5["/Mesh/mesh/geometry"][:, :2]
+        out["cells"] = h5["/Mesh/mesh/topology"][:]
+        for grid in root.iter("Grid"):
+            if grid.get("GridType") != "Collection":
+                continue
+            items = []
+            for step in grid.findall("Grid"):
+                t = float(step.find("Time").get("Value"))
+                item = step.find("Attribute").find("DataItem").text.split(":")[1]
+                items.append((t, h5[item][:]))
+            out["series"][grid.get("Name")] = items
+    return out

@@ -143,6 +143,10 @@ class NetworkModel:
         chord = np.hypot(*(ends[:, 1] - ends[:, 0]).T)
         return contour - chord
 
+    def cell_excess_lengths(self) -> np.ndarray:
+        """Each cell carries its segment's excess length (XDMF cell data)."""
+        return self.excess_lengths()[self.cell_segment]
+
     def observables(self) -> dict:
         u = self.forms.w.x.array.reshape(-1, 3)[:, :2]
         xi = self.excess_lengths()
@@ -205,8 +209,12 @@ def _marks(start: float, end: float, every: float, levels=()) -> list[float]:
     return sorted(pts, reverse=end < start)
 
 
-def run(scene: dict, out: Path, comm=MPI.COMM_WORLD, progress=print) -> dict:
-    """Contraction through all levels, then recovery from each; returns the results document."""
+def run(scene: dict, out: Path, comm=MPI.COMM_WORLD, progress=print,
+        step_progress=None) -> dict:
+    """Contraction through all levels, then recovery from each; returns the results document.
+
+    progress(line) reports each branch; step_progress(line), if given, each accepted state."""
+    step_progress = step_progress or (lambda line: None)
     t_start = time.perf_counter()
     load = scene["load"]
     # a rerun reuses a finished branch only if it was made by the same scene (levels aside:
@@ -231,49 +239,74 @@ def run(scene: dict, out: Path, comm=MPI.COMM_WORLD, progress=print) -> dict:
         state.extra.update(model.observables())
         if ctx["xdmf"] is not None:
             ctx["xdmf"].write(state.load)
+        step_progress(f"    {ctx['phase']} (level {ctx['level']}) eps_r = {state.load:.4f}: "
+                      f"{state.iterations} Newton iterations, "
+                      f"{'FLAGGED' if state.extra['flagged'] else 'certified'}")
 
     t0 = time.perf_counter()
     cont = Continuation(model.forms, model.bcs, model.set_load, None, scene["solver"], comm,
                         on_accept=on_accept, ports=model.ports)
     timing = dict(model.timing, compile=time.perf_counter() - t0)
 
+    def record(name, status, error, wall, events, states):
+        return {"name": name, "phase": ctx["phase"], "level": ctx["level"], "status": status,
+                "error": error, "scene_hash": scene_hash, "wall_s": wall, "events": events,
+                "path": {"min_eigenvalue": min((s["min_eigenvalue"] for s in states
+                                                if s["min_eigenvalue"] is not None),
+                                               default=None),
+                         "max_negative_eigenvalues": max((s["negative_eigenvalues"] or 0
+                                                          for s in states), default=0)},
+                "states": states}
+
     def branch(name, start_x, start, end, targets):
-        """Run one path; returns its record (also written to DIR/branches/NAME.json)."""
+        """Run one path; returns its record (also written to DIR/branches/NAME.json).
+
+        The contraction writes a partial record and a checkpoint at every level, so a run
+        that was killed resumes from its last level."""
         path = out / "branches" / f"{name}.json"
-        if path.exists():
-            rec = json.loads(path.read_text())
-            if rec["status"] == "complete" and rec.get("scene_hash") == scene_hash:
+        saved_states, saved_events, saved_wall = [], [], 0.0
+        earlier = json.loads(path.read_text()) if path.exists() else None
+        if earlier and earlier.get("scene_hash") == scene_hash:
+            if earlier["status"] == "complete":
                 progress(f"  {name}: finished earlier, skipped")
-                return rec
-        ctx["xdmf"] = BeamXDMF(out / "xdmf" / f"{name}.xdmf", model.mesh, model.forms) \
+                return earlier
+            resume = earlier["states"][-1]["eps_r"] if earlier["states"] else None
+            ckpt = out / "checkpoints" / f"{name}_{resume:.4f}.npy" if resume else None
+            if earlier["status"] == "partial" and ckpt is not None and ckpt.exists():
+                progress(f"  {name}: resuming from the checkpoint at eps_r = {resume:.4f}")
+                saved_states, saved_events = earlier["states"], earlier["events"]
+                saved_wall = earlier["wall_s"]
+                start_x, start = np.load(ckpt), resume
+                targets = [t for t in targets if (t - resume) * (end - start) > 1e-12]
+        ctx["xdmf"] = BeamXDMF(out / "xdmf" / f"{name}.xdmf", model.mesh, model.forms,
+                               {"excess_length": model.cell_excess_lengths}) \
             if scene["output"]["xdmf"] else None
         cont.begin(start_x, start)
         first_event = len(cont.stats.events)
         t0 = time.perf_counter()
         error = None
+
+        def states_so_far():
+            new = [st.to_dict() for st in cont.states]
+            return saved_states + (new[1:] if saved_states else new)   # resume: no duplicate
+
         try:
             for target in targets:
                 cont.run(target)
                 if ctx["phase"] == "contraction" and any(abs(target - lv) < 1e-12
                                                          for lv in levels):
-                    np.save(out / "checkpoints" / f"contraction_{target:.4f}.npy",
-                            cont.x.array)
+                    np.save(out / "checkpoints" / f"{name}_{target:.4f}.npy", cont.x.array)
+                    write_json(path, record(name, "partial", None, saved_wall +
+                                            time.perf_counter() - t0, saved_events +
+                                            cont.stats.events[first_event:], states_so_far()))
         except ContinuationError as err:
             error = {"message": str(err), "load": err.load, "last_converged_load": err.last_load}
             progress(f"  {name}: STOPPED: {err}")
         if ctx["xdmf"] is not None:
             ctx["xdmf"].close()
-        states = [s.to_dict() for s in cont.states]
-        rec = {"name": name, "phase": ctx["phase"], "level": ctx["level"],
-               "status": "failed" if error else "complete", "error": error,
-               "scene_hash": scene_hash,
-               "wall_s": time.perf_counter() - t0, "events": cont.stats.events[first_event:],
-               "path": {"min_eigenvalue": min((s["min_eigenvalue"] for s in states
-                                               if s["min_eigenvalue"] is not None),
-                                              default=None),
-                        "max_negative_eigenvalues": max((s["negative_eigenvalues"] or 0
-                                                         for s in states), default=0)},
-               "states": states}
+        rec = record(name, "failed" if error else "complete", error,
+                     saved_wall + time.perf_counter() - t0,
+                     saved_events + cont.stats.events[first_event:], states_so_far())
         if ctx["phase"] == "recovery" and not error:
             rec["perturbation_return"] = perturbation_test(cont)
         write_json(path, rec)

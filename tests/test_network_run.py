@@ -127,3 +127,31 @@ def test_tension_fractions_use_a_threshold(two_levels):
     recovered = [s for s in r["states"] if s["phase"] == "recovery" and s["eps_r"] == 0.0]
     assert all(s["tension_fraction_2Lf"] == 0 and s["compression_fraction_2Lf"] == 0
                for s in recovered)
+
+
+def test_killed_run_resumes_from_its_last_checkpoint(tmp_path):
+    args = [sys.executable, "-m", "fenics_fiber.cli", "run", str(SCENES / "paper.toml"),
+            *sum((["--set", o] for o in SMALL), []), "--set", "load.levels=[0.1, 0.2, 0.3]",
+            "--set", "load.record_every=0.005"]
+    whole = tmp_path / "whole"
+    subprocess.run(args + ["--out", str(whole)], check=True, capture_output=True, cwd=ROOT)
+    cut = tmp_path / "cut"
+    proc = subprocess.Popen(args + ["--out", str(cut)], cwd=ROOT, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL)
+    import time
+    ckpt = cut / "checkpoints" / "contraction_0.1000.npy"
+    while not ckpt.exists() and proc.poll() is None:
+        time.sleep(0.02)
+    proc.kill()
+    proc.wait()
+    assert proc.returncode == -9, "the run ended before it could be interrupted"
+    partial = json.loads((cut / "branches" / "contraction.json").read_text())
+    assert partial["status"] == "partial"
+    p = subprocess.run(args + ["--out", str(cut)], capture_output=True, text=True, cwd=ROOT)
+    assert p.returncode == 0 and "resuming from the checkpoint" in p.stdout
+    a = json.loads((whole / "results.json").read_text())["states"]
+    b = json.loads((cut / "results.json").read_text())["states"]
+    assert len(a) == len(b)
+    for s, t in zip(a, b):
+        assert (s["phase"], s["level"], s["eps_r"]) == (t["phase"], t["level"], t["eps_r"])
+        assert s["energy"] == pytest.approx(t["energy"], rel=1e-9, abs=1e-25)

@@ -55,3 +55,22 @@ def test_demo_renders_png_with_pyvista(tmp_path):
     from PIL import Image
     img = np.asarray(Image.open(png).convert("L"))
     assert img.std() > 5                                # not a blank frame
+
+
+def test_network_xdmf_and_fig3_demo(tmp_path):
+    """Network XDMF carries excess length per fiber; the Fig. 3a-b demo renders from it."""
+    from fenics_fiber.io import read_xdmf
+    run = tmp_path / "run"
+    p = subprocess.run([sys.executable, "-m", "fenics_fiber.cli", "run",
+                        str(ROOT / "scenes" / "paper.toml"), "--set", "network.domain_size=10",
+                        "--set", "load.levels=[0.3]", "--out", str(run)],
+                       capture_output=True, text=True, cwd=ROOT)
+    assert p.returncode == 0, p.stderr[-2000:]
+    data = read_xdmf(run / "xdmf" / "contraction.xdmf")
+    assert {"u", "theta", "axial_force", "excess_length"} <= set(data["series"])
+    t, xi = data["series"]["excess_length"][-1]
+    assert t == pytest.approx(0.3) and xi.max() > 1e-3 and len(xi) == len(data["cells"])
+    p = subprocess.run([sys.executable, str(ROOT / "demos" / "render_network.py"), str(run),
+                        "--level", "0.3"], capture_output=True, text=True, cwd=ROOT)
+    assert p.returncode == 0, p.stderr[-2000:]
+    assert (run / "network_0.30.png").stat().st_size > 10000
