@@ -56,7 +56,8 @@ def lowest_modes(A: PETSc.Mat, free: np.ndarray, k: int = 1, negative: int | Non
     """The k algebraically lowest eigenpairs of K restricted to the free dofs `free`.
 
     Returns (values ascending, vectors in full numbering with zeros on constrained dofs).
-    Dense up to 3,000 free dofs. Above, shift-invert Lanczos about sigma = 0-: with no
+    Dense up to 400 free dofs (cheaper than Lanczos there; dense eigh at 1,500 dofs costs
+    ~0.5 s a state). Above, shift-invert Lanczos about sigma = 0-: with no
     negative eigenvalue (`negative` = 0, from the inertia) the k eigenvalues just above sigma
     are the lowest; otherwise the negative + k eigenvalues nearest zero are computed and the
     lowest returned (the lowest of those, not provably the global minimum).
@@ -64,7 +65,7 @@ def lowest_modes(A: PETSc.Mat, free: np.ndarray, k: int = 1, negative: int | Non
     K = to_scipy(A)[free][:, free]
     n = K.shape[0]
     k = min(k, n)
-    if n <= 3000:
+    if n <= 400:
         vals, vecs = np.linalg.eigh(K.toarray())
         vals, vecs = vals[:k], vecs[:, :k]
     else:
