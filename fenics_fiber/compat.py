@@ -90,11 +90,6 @@ def interpolate_expression(target, expr):
     target.interpolate(dolfinx.fem.Expression(expr, interpolation_points(target.function_space)))
 
 
-def vertex_coordinates(mesh) -> np.ndarray:
-    """Geometry node coordinates (n, 2) in input order is not guaranteed; see original_index."""
-    return mesh.geometry.x[:, :2]
-
-
 def original_vertex_index(mesh) -> np.ndarray:
     """For each geometry node, its index in the points array given to line_mesh."""
     return np.asarray(mesh.geometry.input_global_indices, dtype=np.int64)

@@ -461,7 +461,6 @@ def statistics(net: Network) -> dict:
     d = net.nodes[net.segments[:, 1]] - net.nodes[net.segments[:, 0]]
     phi = np.arctan2(d[:, 1], d[:, 0])
     area = net.domain_size**2 - np.pi * net.radius**2
-    xlinks = deg >= 3
     return {
         "n_nodes": int(len(net.nodes)),
         "n_segments": int(len(net.segments)),

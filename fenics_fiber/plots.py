@@ -3,8 +3,6 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import numpy as np
-
 
 def network_png(net, path: Path, title: str = ""):
     """The network (grey segments), the inclusion (disk) and its attachment nodes (red)."""

@@ -1,5 +1,5 @@
-"""Does the recovered network remember? Static continuation, rigid inclusion, swept over
-networks (seeds), node density, outer boundary and load-step size.
+"""Does the recovered network remember? Static continuation, swept over networks (seeds),
+node density, outer boundary, inclusion model (rigid, compliant) and load-step size.
 
 Each case is `fenics-fiber run scenes/paper.toml --set ...` into OUT/<case>/ (resumable);
 the summary (per case and level: recovered energy, max |u|, excess length within 2 L_f,
@@ -23,7 +23,11 @@ def cases(quick: bool):
         out.append((f"d2-s{seed}-free", [f"network.seed={seed}"]))
         out.append((f"d2-s{seed}-clamped", [f"network.seed={seed}", "network.boundary=clamped"]))
     out.append(("d2-s1-free-fine-steps", ["network.seed=1", "load.record_every=0.005"]))
-    for dens, seeds in ((4, (1, 2)), (8, (1,))):
+    for seed in (1, 2):
+        out.append((f"compliant-d2-s{seed}", [f"network.seed={seed}",
+                                              "inclusion.model=compliant",
+                                              "inclusion.stiffness_ratio=1e8"]))
+    for dens, seeds in ((3, (1,)), (4, (1, 2)), (8, (1,)), (12, (1,))):
         for seed in seeds:
             out.append((f"d{dens}-s{seed}-free", [f"network.seed={seed}",
                                                   f"network.density={dens}"]))
