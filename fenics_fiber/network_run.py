@@ -454,7 +454,8 @@ def _run_dynamic(scene, out, model, cont, ctx, levels, timing, t_start, progress
                for r in records if r["phase"] == "recovery"]
     return {"effects": model.effects() | {"path": "implicit dynamics"}, "timing": timing,
             "solver": {k: v for k, v in cont.stats.__dict__.items() if k != "timing"}
-                      | {"dofs": model.forms.V.dofmap.index_map.size_global * 3},
+                      | {"dofs": model.forms.V.dofmap.index_map.size_global * 3,
+                         "timing": cont.stats.timing},
             "states": [st for r in records for st in r["states"]], "recoveries": summary,
             "branches": [{k: r[k] for k in ("name", "status", "level", "error", "wall_s")}
                          for r in records],
