@@ -147,7 +147,10 @@ class Continuation:
         ksp = self.newton.krylov_solver
         ksp.setType("preonly")
         ksp.getPC().setType("lu")
-        ksp.getPC().setFactorSolverType("mumps")
+        ksp.getPC().setFactorSolverType(opts["lu"])
+        if opts["lu"] == "petsc":
+            ksp.getPC().setFactorOrdering("amd")
+            ksp.getPC().setFactorShift(PETSc.Mat.FactorShiftType.NONE, 0.0)
         self.inertia = InertiaCounter(comm) if opts["stability"] else None
         self.constrained = np.unique(np.concatenate(
             [bc.dof_indices()[0] for bc in bcs])) if bcs else np.zeros(0, dtype=np.int32)

@@ -128,3 +128,11 @@ def read_xdmf(path: Path) -> dict:
                 items.append((t, h5[item][:]))
             out["series"][grid.get("Name")] = items
     return out
+
+
+def save_array(path: Path, array: np.ndarray):
+    """np.save, atomically: a killed run leaves the old file or the new one, never half."""
+    path = Path(path)
+    tmp = path.with_name(path.name + ".tmp.npy")
+    np.save(tmp, array)
+    tmp.replace(path)

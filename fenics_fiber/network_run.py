@@ -23,7 +23,7 @@ from mpi4py import MPI
 
 from . import beam, compat, network
 from .continuation import Continuation, ContinuationError
-from .io import BeamXDMF, save_network, write_json
+from .io import BeamXDMF, save_array, save_network, write_json
 from .network_mesh import ATTACHMENT_TAG, mesh_network
 
 REGION = 2.0     # L_f: radial size of the region of interest for excess_length_2Lf
@@ -295,7 +295,7 @@ def run(scene: dict, out: Path, comm=MPI.COMM_WORLD, progress=print,
                 cont.run(target)
                 if ctx["phase"] == "contraction" and any(abs(target - lv) < 1e-12
                                                          for lv in levels):
-                    np.save(out / "checkpoints" / f"{name}_{target:.4f}.npy", cont.x.array)
+                    save_array(out / "checkpoints" / f"{name}_{target:.4f}.npy", cont.x.array)
                     write_json(path, record(name, "partial", None, saved_wall +
                                             time.perf_counter() - t0, saved_events +
                                             cont.stats.events[first_event:], states_so_far()))

@@ -174,6 +174,8 @@ SCHEMA: dict[str, dict[str, Field]] = {
         "residual_tol": _num("certificate where no eigenvalue is computed (parallel): "
                              "residual / internal force norm", 1e-8,
                              lambda v: v > 0, "a number > 0"),
+        "lu": _choice("LU of the Newton solves: MUMPS (pivoting) or PETSc's own with AMD "
+                      "ordering (no pivoting; faster)", "petsc", ("mumps", "petsc")),
         "path": _choice("network load path: static continuation, or implicit dynamics with "
                         "the [dynamics] table (each level then contracts and recovers on its "
                         "own ramps)", "static", ("static", "dynamic")),

@@ -139,14 +139,13 @@ def test_killed_run_resumes_from_its_last_checkpoint(tmp_path):
     proc = subprocess.Popen(args + ["--out", str(cut)], cwd=ROOT, stdout=subprocess.DEVNULL,
                             stderr=subprocess.DEVNULL)
     import time
-    ckpt = cut / "checkpoints" / "contraction_0.1000.npy"
-    while not ckpt.exists() and proc.poll() is None:
+    partial = cut / "branches" / "contraction.json"      # written after the 0.1 checkpoint
+    while not partial.exists() and proc.poll() is None:
         time.sleep(0.02)
     proc.kill()
     proc.wait()
     assert proc.returncode == -9, "the run ended before it could be interrupted"
-    partial = json.loads((cut / "branches" / "contraction.json").read_text())
-    assert partial["status"] == "partial"
+    assert json.loads(partial.read_text())["status"] == "partial"
     p = subprocess.run(args + ["--out", str(cut)], capture_output=True, text=True, cwd=ROOT)
     assert p.returncode == 0 and "resuming from the checkpoint" in p.stdout
     a = json.loads((whole / "results.json").read_text())["states"]
