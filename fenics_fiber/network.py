@@ -261,7 +261,10 @@ def generate(p: dict) -> Network:
     expected = float(np.dot(np.arange(3, 3 + len(p["valency"])), p["valency"]) /
                      np.sum(p["valency"]))
     z = statistics_connectivity(net)
-    if abs(z - expected) > 0.1:
+    deg = net.degrees()
+    xl = deg[deg >= 3]
+    # 0.1, or four standard errors of the mean where a small domain has few cross-links
+    if abs(z - expected) > max(0.1, 4 * xl.std() / np.sqrt(max(len(xl), 1))):
         raise NetworkError("network.density", f"at {target:g} nodes per L_f^2 the mean "
                            f"connectivity is {z:.3f}, not the valency distribution's "
                            f"{expected:.3f}; choose another density")

@@ -398,7 +398,6 @@ def _run_dynamic(scene, out, model, cont, ctx, levels, timing, t_start, progress
                 cont.begin(np.zeros_like(cont.x.array), 0.0)
             else:
                 cont.begin(cont.x.array.copy(), level)
-            cont.states = []
             model.set_load(start)
             cont.problem.lam = start
             t0 = time.perf_counter()
