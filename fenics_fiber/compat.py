@@ -103,6 +103,13 @@ def geometry_dofmap(mesh) -> np.ndarray:
     return np.asarray(dm)
 
 
+def dg0_cell_dofs(V0) -> np.ndarray:
+    """For a DG0 space: the dof of each local cell."""
+    dm = V0.dofmap.list
+    return np.asarray(dm.array if LEGACY else dm).reshape(-1)[
+        :V0.mesh.topology.index_map(V0.mesh.topology.dim).size_local]
+
+
 def vertex_of_geometry_node(mesh) -> np.ndarray:
     """Map geometry node -> topology vertex (-1 for nodes that are not vertices)."""
     tdim = mesh.topology.dim

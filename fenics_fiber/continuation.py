@@ -128,6 +128,10 @@ class Stats:
         "newton": 0.0, "newton.residual": 0.0, "newton.jacobian": 0.0, "certificate": 0.0,
         "critical_search": 0.0})
 
+    def summary(self, dofs: int) -> dict:
+        """The results document's `solver` entry."""
+        return dict(self.__dict__) | {"dofs": dofs}
+
 
 class Continuation:
     def __init__(self, forms, bcs, set_load, f_ref, opts: dict, comm, form_options=None,

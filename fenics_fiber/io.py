@@ -38,8 +38,7 @@ class BeamXDMF:
         v0 = ufl.TestFunction(V0)
         self._N_form = compat.form(forms.axial_force * v0 * forms.dx)
         self._length = dolfinx.fem.petsc.assemble_vector(compat.form(v0 * forms.dx)).array.copy()
-        n_cells = mesh.topology.index_map(mesh.topology.dim).size_local
-        self._cell_dof = np.array([V0.dofmap.cell_dofs(c)[0] for c in range(n_cells)])
+        self._cell_dof = compat.dg0_cell_dofs(V0)
         self._extra = {name: (dolfinx.fem.Function(V0, name=name), fn)
                        for name, fn in (cell_fields or {}).items()}
 

@@ -105,7 +105,7 @@ class NetworkModel:
         order = np.argsort(cell_tags.indices)
         self.cell_segment = cell_tags.values[order] - 1
         V0 = compat.function_space(mesh, "DG", 0)
-        self._cell_dof = np.array([V0.dofmap.cell_dofs(c)[0] for c in range(n_cells)])
+        self._cell_dof = compat.dg0_cell_dofs(V0)
         w = self.forms.w
         t0 = beam.tangent(mesh)
         a = t0 + ufl.dot(ufl.grad(ufl.as_vector([w[0], w[1]])), t0)
@@ -339,7 +339,6 @@ def run(scene: dict, out: Path, comm=MPI.COMM_WORLD, progress=print,
             records.append(branch(f"recovery_{level:.4f}", np.load(ckpt), level, 0.0,
                                   _marks(level, 0.0, load["record_every"])))
     timing["total"] = time.perf_counter() - t_start
-    states = [s for r in records for s in r["states"]]
     summary = [{"level": r["level"], "status": r["status"],
                 "final": {k: r["states"][-1][k] for k in
                           ("eps_r", "energy", "residual", "newton_correction",
@@ -354,13 +353,16 @@ def run(scene: dict, out: Path, comm=MPI.COMM_WORLD, progress=print,
                                               for e in r.get("events", [])),
                 "error": r.get("error")}
                for r in records if r["phase"] == "recovery"]
-    return {"effects": model.effects(), "timing": timing,
-            "solver": {k: v for k, v in cont.stats.__dict__.items() if k != "timing"}
-                      | {"dofs": model.forms.V.dofmap.index_map.size_global * 3,
-                         "timing": cont.stats.timing},
-            "states": states, "recoveries": summary,
-            "branches": [{k: r[k] for k in ("name", "status", "level", "error")} | {
-                "wall_s": r.get("wall_s")} for r in records],
+    return _document(model, cont, records, summary, timing, model.effects())
+
+
+def _document(model, cont, records, summary, timing, effects) -> dict:
+    """The results document of a network run from its branch records."""
+    return {"effects": effects, "timing": timing,
+            "solver": cont.stats.summary(model.forms.V.dofmap.index_map.size_global * 3),
+            "states": [st for r in records for st in r["states"]], "recoveries": summary,
+            "branches": [{k: r.get(k) for k in ("name", "status", "level", "error", "wall_s")}
+                         for r in records],
             "error": next((r["error"] for r in records if r["status"] != "complete"), None)}
 
 
@@ -451,11 +453,5 @@ def _run_dynamic(scene, out, model, cont, ctx, levels, timing, t_start, progress
                 "perturbation_return": r.get("perturbation_return"),
                 "error": r.get("error")}
                for r in records if r["phase"] == "recovery"]
-    return {"effects": model.effects() | {"path": "implicit dynamics"}, "timing": timing,
-            "solver": {k: v for k, v in cont.stats.__dict__.items() if k != "timing"}
-                      | {"dofs": model.forms.V.dofmap.index_map.size_global * 3,
-                         "timing": cont.stats.timing},
-            "states": [st for r in records for st in r["states"]], "recoveries": summary,
-            "branches": [{k: r[k] for k in ("name", "status", "level", "error", "wall_s")}
-                         for r in records],
-            "error": next((r["error"] for r in records if r["status"] != "complete"), None)}
+    return _document(model, cont, records, summary, timing,
+                     model.effects() | {"path": "implicit dynamics"})

@@ -174,8 +174,7 @@ def run(scene: dict, out: Path, comm=MPI.COMM_WORLD) -> dict:
         "effects": model.effects,
         "load": model.load_info,
         "timing": timing,
-        "solver": {k: v for k, v in cont.stats.__dict__.items() if k != "timing"}
-                  | {"dofs": model.V.dofmap.index_map.size_global * 3},
+        "solver": cont.stats.summary(model.V.dofmap.index_map.size_global * 3),
         "states": states,
         "error": error,
         "stable": bool(states and states[-1]["stable"]),
