@@ -26,6 +26,7 @@ class BeamForms:
     residual: object          # UFL: internal virtual work dPi(w; v)
     jacobian: object          # UFL
     strain_energy: object     # UFL scalar form
+    energy_density: object    # UFL expression: strain energy per unit reference length
     axial_force: object       # UFL expression EA*eps
     strains: tuple            # (eps, gamma, kappa) UFL expressions
     dx: object
@@ -59,8 +60,9 @@ def build(mesh, material: dict, model: dict) -> BeamForms:
     dx = ufl.Measure("dx", domain=mesh, metadata={"quadrature_degree": model["quadrature_degree"]})
     EA, GA, EI = (dolfinx.fem.Constant(mesh, float(material[k])) for k in ("EA", "GA", "EI"))
     eps, gamma, kappa = strains(w, mesh, model["kinematics"])
-    energy = 0.5 * (EA * eps**2 + GA * gamma**2 + EI * kappa**2) * dx
+    density = 0.5 * (EA * eps**2 + GA * gamma**2 + EI * kappa**2)
+    energy = density * dx
     v = ufl.TestFunction(V)
     residual = ufl.derivative(energy, w, v)
     jacobian = ufl.derivative(residual, w, ufl.TrialFunction(V))
-    return BeamForms(V, w, residual, jacobian, energy, EA * eps, (eps, gamma, kappa), dx)
+    return BeamForms(V, w, residual, jacobian, energy, density, EA * eps, (eps, gamma, kappa), dx)

@@ -30,6 +30,15 @@ def _parser() -> argparse.ArgumentParser:
     n.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
     n.add_argument("--out", required=True, help="output directory")
     n.add_argument("--no-mesh", action="store_true", help="skip the gmsh mesh (network.msh)")
+    st = sub.add_parser("study", help="seeds x levels of a network scene (MPI: mpirun -n K): "
+                        "DIR/seed_N/ and DIR/study.json (mean and standard error over seeds)")
+    st.add_argument("scene", help="scene file (TOML) with geometry.type = 'network'")
+    st.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                    help="e.g. --set study.seeds=[1,2] --set load.levels=[0.3,0.6]")
+    st.add_argument("--out", required=True, help="output directory")
+    fg = sub.add_parser("figures", help="draw the paper's figures from a study directory "
+                        "(PNG + PDF in DIR/figures; nothing is re-solved)")
+    fg.add_argument("study_dir", help="directory written by `fenics-fiber study`")
     sub.add_parser("scene-keys", help="print the scene key reference (markdown)")
     return p
 
@@ -38,8 +47,7 @@ def run_command(scene_path: str, overrides: list[str], out: str) -> int:
     from . import scene as scene_mod
     resolved = scene_mod.load(scene_path, overrides)   # bad input fails before MPI starts
     _quiet()
-    from . import compat
-    from .io import write_json
+    from .io import results_document, write_json
     out_dir = Path(out)
     out_dir.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
@@ -51,10 +59,7 @@ def run_command(scene_path: str, overrides: list[str], out: str) -> int:
     else:
         from . import single_beam
         result = single_beam.run(resolved, out_dir)
-    doc = {"fenics_fiber": __version__, "scene_file": str(scene_path), "overrides": overrides,
-           "scene": resolved, "versions": {"fenics_fiber": __version__} | compat.versions()}
-    doc.update(result)
-    doc["timing"]["total"] = time.perf_counter() - t0
+    doc = results_document(resolved, scene_path, overrides, result, time.perf_counter() - t0)
     write_json(out_dir / "results.json", doc)
     if result["error"]:
         print(f"fenics-fiber: stopped: {result['error']['message']}; converged states kept in "
@@ -102,6 +107,34 @@ def network_command(scene_path: str, overrides: list[str], out: str, mesh: bool)
     return 0
 
 
+def study_command(scene_path: str, overrides: list[str], out: str) -> int:
+    from . import scene as scene_mod
+    resolved = scene_mod.load(scene_path, overrides)
+    if resolved["geometry"]["type"] != "network":
+        raise SceneError("geometry.type", "the study command needs geometry.type = 'network'",
+                         resolved["geometry"]["type"])
+    _quiet()
+    from mpi4py import MPI
+    from .study import run_study
+    doc = run_study(resolved, scene_path, overrides, Path(out),
+                    progress=lambda line: print(line, flush=True))
+    if MPI.COMM_WORLD.rank != 0:
+        return 0
+    failed = [s for s, r in doc["seeds"].items() if r["status"] != "complete"]
+    print(f"study: {len(doc['completed_seeds'])} of {len(doc['seeds'])} seeds complete in "
+          f"{doc['timing']['wall_s']:.1f} s on {doc['timing']['ranks']} rank(s); wrote "
+          f"{Path(out) / 'study.json'}" + (f"; FAILED seeds: {', '.join(failed)}" if failed
+                                           else ""), flush=True)
+    return 3 if failed else 0
+
+
+def figures_command(study_dir: str) -> int:
+    from .figures import draw_all
+    written = draw_all(Path(study_dir))
+    print(f"figures: wrote {len(written)} files to {Path(study_dir) / 'figures'}")
+    return 0
+
+
 def _quiet():
     """Silence the JIT's INFO chatter and dolfinx's C++ warnings: failures are reported by us."""
     import logging
@@ -120,6 +153,10 @@ def main(argv: list[str] | None = None) -> int:
             return 0
         if args.command == "network":
             return network_command(args.scene, args.set, args.out, not args.no_mesh)
+        if args.command == "study":
+            return study_command(args.scene, args.set, args.out)
+        if args.command == "figures":
+            return figures_command(args.study_dir)
         return run_command(args.scene, args.set, args.out)
     except (SceneError, NetworkError) as err:
         print(f"fenics-fiber: error: {err}", file=sys.stderr)

@@ -63,11 +63,24 @@ def _clean(obj):
         return {str(k): _clean(v) for k, v in obj.items()}
     if isinstance(obj, (list, tuple)):
         return [_clean(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return _clean(obj.tolist())
     if isinstance(obj, np.generic):
         obj = obj.item()
     if isinstance(obj, float) and not math.isfinite(obj):
         return None
     return obj
+
+
+def results_document(scene: dict, scene_file: str, overrides: list, result: dict,
+                     wall: float) -> dict:
+    """results.json: provenance (scene as resolved, versions) + a run's result."""
+    from . import __version__
+    doc = {"fenics_fiber": __version__, "scene_file": str(scene_file), "overrides": overrides,
+           "scene": scene, "versions": {"fenics_fiber": __version__} | compat.versions()}
+    doc.update(result)
+    doc["timing"]["total"] = wall
+    return doc
 
 
 def write_json(path: Path, data: dict):
@@ -134,4 +147,13 @@ def save_array(path: Path, array: np.ndarray):
     path = Path(path)
     tmp = path.with_name(path.name + ".tmp.npy")
     np.save(tmp, array)
+    tmp.replace(path)
+
+
+def save_arrays(path: Path, **arrays):
+    """np.savez of named arrays, atomically (see save_array)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + ".tmp.npz")
+    np.savez(tmp, **arrays)
     tmp.replace(path)

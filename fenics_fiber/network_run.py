@@ -23,7 +23,7 @@ from mpi4py import MPI
 
 from . import beam, compat, network
 from .continuation import Continuation, ContinuationError
-from .io import BeamXDMF, save_array, save_network, write_json
+from .io import BeamXDMF, save_array, save_arrays, save_network, write_json
 from .network_mesh import ATTACHMENT_TAG, mesh_network
 
 REGION = 2.0     # L_f: radial size of the region of interest for excess_length_2Lf
@@ -114,6 +114,8 @@ class NetworkModel:
         v0 = ufl.TestFunction(V0)
         self._contour_form = compat.form(ufl.sqrt(ufl.dot(a, a)) * v0 * self.forms.dx)
         self._force_form = compat.form(self.forms.axial_force * v0 * self.forms.dx)
+        self._energy_form = compat.form(self.forms.energy_density * v0 * self.forms.dx)
+        self.cell_blocks = np.array([V.dofmap.cell_dofs(c) for c in range(n_cells)])
         self.seg_length = self.net.lengths()
         self.X = X
 
@@ -142,6 +144,22 @@ class NetworkModel:
         ends = self.X[self.seg_blocks] + u[self.seg_blocks]                # (m, 2, 2)
         chord = np.hypot(*(ends[:, 1] - ends[:, 0]).T)
         return contour - chord
+
+    def fiber_state(self) -> dict:
+        """What the metrics need of the current state (fenics_fiber.metrics.FiberState):
+        the dof vector w (blocks of u_x, u_y, theta) and per segment xi_f, the length-averaged
+        axial force N_f and the strain energy W_f."""
+        return {"w": self.forms.w.x.array.copy(), "xi": self.excess_lengths(),
+                "N": self.axial_forces(), "energy": self._per_segment(self._energy_form)}
+
+    def save_fibers(self, path: Path):
+        """The reference data the metrics need (fenics_fiber.metrics.FiberGeometry)."""
+        save_arrays(path, X=self.X, cell_blocks=self.cell_blocks,
+                    cell_segment=self.cell_segment, seg_blocks=self.seg_blocks,
+                    seg_length=self.seg_length, center=self.c,
+                    radius=np.float64(self.net.radius),
+                    domain_size=np.float64(self.net.domain_size),
+                    fiber_length=np.float64(self.scene["network"]["fiber_length"]))
 
     def cell_excess_lengths(self) -> np.ndarray:
         """Each cell carries its segment's excess length (XDMF cell data)."""
@@ -217,10 +235,10 @@ def run(scene: dict, out: Path, comm=MPI.COMM_WORLD, progress=print,
     step_progress = step_progress or (lambda line: None)
     t_start = time.perf_counter()
     load = scene["load"]
-    # a rerun reuses a finished branch only if it was made by the same scene (levels aside:
-    # they decide which branches exist, not what a branch computes)
+    # a rerun reuses a finished branch only if it was made by the same scene (levels and the
+    # study's seed list aside: they decide which branches exist, not what a branch computes)
     scene_hash = hashlib.sha1(json.dumps(
-        {k: v for k, v in scene.items() if k != "load"} | {"load": {
+        {k: v for k, v in scene.items() if k not in ("load", "study")} | {"load": {
             k: v for k, v in load.items() if k != "levels"}}, sort_keys=True).encode()
     ).hexdigest()
     levels = sorted(set(load["levels"]))
@@ -230,13 +248,18 @@ def run(scene: dict, out: Path, comm=MPI.COMM_WORLD, progress=print,
     (out / "branches").mkdir(exist_ok=True)
     if scene["output"]["xdmf"]:
         (out / "xdmf").mkdir(exist_ok=True)
-    ctx = {"phase": "contraction", "level": None, "xdmf": None}
+    model.save_fibers(out / "fibers.npz")
+    ctx = {"phase": "contraction", "level": None, "xdmf": None, "name": "contraction"}
 
     def on_accept(state):
         state.extra.update({"phase": ctx["phase"], "eps_r": state.load, "level": ctx["level"],
                             "flagged": not state.stable if state.stable is not None
                             else not state.certified})
         state.extra.update(model.observables())
+        tag = (f"t_{state.extra['time']:.4f}" if "time" in state.extra
+               else f"eps_{state.load:.6f}")
+        state.extra["state_file"] = f"states/{ctx['name']}/{tag}.npz"
+        save_arrays(out / state.extra["state_file"], **model.fiber_state())
         if ctx["xdmf"] is not None:
             ctx["xdmf"].write(state.load)
         step_progress(f"    {ctx['phase']} (level {ctx['level']}) eps_r = {state.load:.4f}: "
@@ -264,6 +287,7 @@ def run(scene: dict, out: Path, comm=MPI.COMM_WORLD, progress=print,
         The contraction writes a partial record and a checkpoint at every level, so a run
         that was killed resumes from its last level."""
         path = out / "branches" / f"{name}.json"
+        ctx["name"] = name
         saved_states, saved_events, saved_wall = [], [], 0.0
         earlier = json.loads(path.read_text()) if path.exists() else None
         if earlier and earlier.get("scene_hash") == scene_hash:
@@ -395,7 +419,7 @@ def _run_dynamic(scene, out, model, cont, ctx, levels, timing, t_start, progress
     for level in levels:
         for phase, start, end in (("contraction", 0.0, level), ("recovery", level, 0.0)):
             name = f"dynamic_{phase}_{level:.4f}"
-            ctx.update(phase=phase, level=level, xdmf=None)
+            ctx.update(phase=phase, level=level, xdmf=None, name=name)
             if phase == "contraction":
                 cont.begin(np.zeros_like(cont.x.array), 0.0)
             else:

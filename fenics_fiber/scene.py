@@ -212,6 +212,14 @@ SCHEMA: dict[str, dict[str, Field]] = {
         "force_floor": _num("absolute force floor of that threshold, EA units", 1e-12,
                             lambda v: v >= 0, "a number >= 0"),
     },
+    "study": {
+        "seeds": Field(list, [1, 2, 3, 4, 5, 6, 7, 8],
+                       "fenics-fiber study: the network seeds of the ensemble",
+                       lambda v: len(v) >= 1 and len(set(v)) == len(v)
+                       and all(isinstance(x, int) and not isinstance(x, bool) and x >= 0
+                               for x in v),
+                       "a non-empty list of distinct integers >= 0"),
+    },
     "output": {
         "xdmf": Field(bool, True, "write u, theta, axial force per accepted step to XDMF"),
     },

@@ -1,0 +1,217 @@
+"""Memory metrics of a fiber network around an inclusion (DESIGN.md section 3; docs/metrics.md).
+
+Pure numpy/scipy on saved states: nothing here solves or needs dolfinx. Lengths in L_f, the
+inclusion centre c and radius R; every position and distance is Lagrangian (reference
+configuration) unless a docstring says "deformed". For a fiber (segment) f: reference midpoint
+X_f, r_f = |X_f - c| - R. Radial bins of width dr: bin j covers [j dr, (j+1) dr) and is plotted
+at r_j = (j + 1/2) dr; a region of size h is the annulus 0 <= r < h.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from scipy.interpolate import griddata
+from scipy.spatial import cKDTree
+
+DR = 0.5                  # L_f: bin width
+SAMPLE_SPACING = 0.05     # L_f: largest spacing of the material points along a fiber
+BANDWIDTH = 0.25          # L_f: Gaussian kernel of the density estimate
+GRID = 64                 # points per side of the heterogeneity grid
+
+
+# ---------------------------------------------------------------------------- radial profiles
+def bin_edges(r_max: float, dr: float = DR) -> np.ndarray:
+    return np.arange(0.0, r_max + 0.5 * dr, dr)
+
+
+def bin_centres(edges: np.ndarray) -> np.ndarray:
+    return 0.5 * (edges[1:] + edges[:-1])
+
+
+def annulus_areas(center, radius: float, half_width: float, edges: np.ndarray,
+                  n_angles: int = 7200) -> np.ndarray:
+    """Area of each annulus R + edges[j] <= |x - c| < R + edges[j+1], clipped to the square
+    |x|, |y| <= half_width (exact along each of n_angles rays: rho_max(theta) to the edge)."""
+    theta = (np.arange(n_angles) + 0.5) * 2 * np.pi / n_angles
+    d = np.stack([np.cos(theta), np.sin(theta)], axis=1)
+    c = np.asarray(center, float)
+    with np.errstate(divide="ignore"):
+        t = np.where(d > 0, (half_width - c) / d, np.where(d < 0, (-half_width - c) / d,
+                                                           np.inf))
+    rho_max = t.min(axis=1)
+    rho = np.minimum(radius + edges[:, None], rho_max[None, :])          # (bins + 1, angles)
+    return 0.5 * (rho[1:] ** 2 - rho[:-1] ** 2).sum(axis=1) * (2 * np.pi / n_angles)
+
+
+def binned_sum(values: np.ndarray, r: np.ndarray, edges: np.ndarray) -> np.ndarray:
+    j = np.digitize(r, edges) - 1
+    ok = (j >= 0) & (j < len(edges) - 1)
+    return np.bincount(j[ok], weights=values[ok], minlength=len(edges) - 1)
+
+
+def binned_mean(values: np.ndarray, r: np.ndarray, edges: np.ndarray) -> np.ndarray:
+    """Mean of the values of the fibers in each bin (nan for an empty bin)."""
+    n = binned_sum(np.ones_like(values), r, edges)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return binned_sum(values, r, edges) / n
+
+
+def areal_density(xi: np.ndarray, r: np.ndarray, edges: np.ndarray, areas: np.ndarray,
+                  L_f: float = 1.0) -> np.ndarray:
+    """psi(r_j) = (sum over fibers in bin j of xi_f / L_f) / (A_j / L_f^2): dimensionless
+    (nan for a bin outside the domain)."""
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return binned_sum(xi / L_f, r, edges) / (areas / L_f ** 2)
+
+
+def region_mean(profile: np.ndarray, centres: np.ndarray, h: float) -> float:
+    """Mean of a profile over the bins with r_j in [0.25 L_f, h] (dpsi_r, |dS/dr|_r)."""
+    sel = (centres >= 0.25 - 1e-12) & (centres <= h + 1e-12)
+    return float(np.nanmean(profile[sel]))
+
+
+def gradient_magnitude(S: np.ndarray, dr: float = DR, L_f: float = 1.0) -> np.ndarray:
+    """|dS/dr| L_f by central differences over the bins (one-sided at the two ends)."""
+    return np.abs(np.gradient(S, dr)) * L_f
+
+
+# ---------------------------------------------------------------------------- per fiber
+def order_parameter(chord: np.ndarray, midpoint: np.ndarray, center) -> np.ndarray:
+    """cos(2 phi_f), phi_f the angle between the (deformed) chord and the radial direction at
+    the (deformed) chord midpoint: 1 radial, -1 circumferential."""
+    radial = midpoint - np.asarray(center, float)
+    cross = radial[:, 0] * chord[:, 1] - radial[:, 1] * chord[:, 0]
+    dot = (radial * chord).sum(axis=1)
+    phi = np.arctan2(cross, dot)
+    return np.cos(2 * phi)
+
+
+def force_threshold(N: np.ndarray, relative: float, floor: float) -> float:
+    """The stated threshold of the force-sign statistics: max(relative max|N|, floor)."""
+    return max(relative * float(np.abs(N).max(initial=0.0)), floor)
+
+
+def tension_fraction(N: np.ndarray, lengths: np.ndarray, mask: np.ndarray,
+                     threshold: float) -> float:
+    """L_eff / L_t: reference length of the fibers with N_f > threshold over the region's."""
+    L_t = lengths[mask].sum()
+    return float(lengths[mask & (N > threshold)].sum() / L_t) if L_t > 0 else float("nan")
+
+
+# ---------------------------------------------------------------------------- material points
+def kde_density(points: np.ndarray, weights: np.ndarray, at: np.ndarray,
+                bandwidth: float = BANDWIDTH) -> np.ndarray:
+    """Gaussian kernel estimate of the fiber length per area (L_f / L_f^2) at `at`: each point
+    carries its reference length `weights`; the kernel is cut at 4 bandwidths."""
+    tree, probe = cKDTree(points), cKDTree(at)
+    pairs = probe.sparse_distance_matrix(tree, 4 * bandwidth, output_type="coo_matrix")
+    k = np.exp(-0.5 * (pairs.data / bandwidth) ** 2) / (2 * np.pi * bandwidth ** 2)
+    return np.bincount(pairs.row, weights=k * weights[pairs.col], minlength=len(at))
+
+
+def heterogeneity(points: np.ndarray, u: np.ndarray, inside, box, n: int = GRID) -> float:
+    """chi: spectral energy of the fluctuations of the displacement field u of the points.
+
+    u is interpolated (linear, nearest outside the points' hull) on an n x n grid over box =
+    (xmin, xmax, ymin, ymax); grid nodes outside the region (inside(x) false) take the
+    region's mean. chi = sum over k != 0 of |u_hat(k)|^2 / n^4, summed over both components,
+    which by Parseval equals the grid variance of u (L_f^2)."""
+    gx, gy = np.meshgrid(np.linspace(box[0], box[1], n), np.linspace(box[2], box[3], n))
+    grid = np.stack([gx.ravel(), gy.ravel()], axis=1)
+    keep = inside(grid)
+    chi = 0.0
+    for comp in range(u.shape[1]):
+        values = griddata(points, u[:, comp], grid, method="linear")
+        near = griddata(points, u[:, comp], grid, method="nearest")
+        values = np.where(np.isnan(values), near, values)
+        values[~keep] = values[keep].mean()
+        spectrum = np.abs(np.fft.fft2(values.reshape(n, n))) ** 2 / n ** 4
+        chi += float(spectrum.sum() - spectrum[0, 0])
+    return chi
+
+
+def incremental_stiffness(Xi: np.ndarray, W: np.ndarray, min_spacing: float = 0.0):
+    """k = d^2 W / d Xi^2 on a sequence of states, by the three-point finite difference on an
+    uneven grid (exact for a parabola); nan at the two ends and where neighbouring Xi are
+    closer than min_spacing (defects below noise do not define a derivative)."""
+    Xi, W = np.asarray(Xi, float), np.asarray(W, float)
+    k = np.full(len(Xi), np.nan)
+    for i in range(1, len(Xi) - 1):
+        h1, h2 = Xi[i] - Xi[i - 1], Xi[i + 1] - Xi[i]
+        if min(abs(h1), abs(h2), abs(h1 + h2)) <= min_spacing:
+            continue
+        k[i] = 2 * (h1 * W[i + 1] - (h1 + h2) * W[i] + h2 * W[i - 1]) / (h1 * h2 * (h1 + h2))
+    return k
+
+
+# ---------------------------------------------------------------------------- saved states
+@dataclass
+class FiberGeometry:
+    """Reference data of a run (DIR/fibers.npz, written by network_run.NetworkModel)."""
+    X: np.ndarray             # (blocks, 2) reference position of each dof block
+    cell_blocks: np.ndarray   # (cells, k) dof blocks of each cell
+    cell_segment: np.ndarray  # (cells,) segment of each cell
+    seg_blocks: np.ndarray    # (segments, 2) dof blocks of each segment's end nodes
+    seg_length: np.ndarray    # (segments,) reference length
+    center: np.ndarray
+    radius: float
+    domain_size: float
+    fiber_length: float
+
+    @classmethod
+    def load(cls, path: Path) -> "FiberGeometry":
+        with np.load(path) as f:
+            d = {k: f[k] for k in f.files}
+        return cls(**{k: (float(v) if v.ndim == 0 else v) for k, v in d.items()})
+
+    def __post_init__(self):
+        mid = self.X[self.seg_blocks].mean(axis=1)
+        self.seg_r = np.hypot(*(mid - self.center).T) - self.radius
+        self._samples()
+
+    def _samples(self):
+        """Material points along every cell at spacing <= SAMPLE_SPACING, with the cell's
+        Lagrange basis at each (through the dofs' own positions, so any degree works)."""
+        Xc = self.X[self.cell_blocks]                                  # (cells, k, 2)
+        a, b = Xc[:, 0], Xc[:, 1]                                      # basix: vertices first
+        h = np.hypot(*(b - a).T)
+        T = ((Xc - a[:, None]) * (b - a)[:, None]).sum(axis=2) / h[:, None] ** 2   # (cells, k)
+        n = int(np.ceil(h.max() / SAMPLE_SPACING))
+        t = (np.arange(n) + 0.5) / n
+        k = T.shape[1]
+        basis = np.ones((len(h), n, k))
+        for j in range(k):
+            for m in range(k):
+                if m != j:
+                    basis[:, :, j] *= ((t[None, :] - T[:, m, None])
+                                       / (T[:, j, None] - T[:, m, None]))
+        self.sample_basis = basis.reshape(-1, k)
+        self.sample_blocks = np.repeat(self.cell_blocks, n, axis=0)
+        self.sample_X = (a[:, None] + t[None, :, None] * (b - a)[:, None]).reshape(-1, 2)
+        self.sample_weight = np.repeat(h / n, n)
+        self.sample_r = np.hypot(*(self.sample_X - self.center).T) - self.radius
+
+    def sample_displacement(self, w: np.ndarray) -> np.ndarray:
+        u = w.reshape(-1, 3)[:, :2]
+        return np.einsum("pk,pkd->pd", self.sample_basis, u[self.sample_blocks])
+
+
+@dataclass
+class FiberState:
+    """One saved state (DIR/states/BRANCH/*.npz): dof vector w and per-segment xi, N, W."""
+    w: np.ndarray
+    xi: np.ndarray
+    N: np.ndarray
+    energy: np.ndarray
+
+    @classmethod
+    def load(cls, path: Path) -> "FiberState":
+        with np.load(path) as f:
+            return cls(f["w"], f["xi"], f["N"], f["energy"])
+
+    def chords(self, geo: FiberGeometry):
+        """Deformed chord vector and chord midpoint of every segment."""
+        ends = geo.X[geo.seg_blocks] + self.w.reshape(-1, 3)[geo.seg_blocks, :2]
+        return ends[:, 1] - ends[:, 0], ends.mean(axis=1)

@@ -1,0 +1,185 @@
+"""The ensemble: seeds x levels of the paper's experiment, spread over MPI ranks.
+
+`mpirun -n K fenics-fiber study SCENE --out DIR`: rank r runs the seeds study.seeds[r::K],
+each network on its own communicator (MPI.COMM_SELF) into DIR/seed_N/ (results.json,
+metrics.json, states/); then rank 0 writes DIR/study.json, the mean and standard error over
+seeds of every metric (format STUDY_FORMAT, described in docs/metrics.md). A rerun skips
+finished seeds and, inside an unfinished one, finished branches; a seed that fails is reported
+in study.json and the others still run. Serial and parallel runs compute the same numbers
+(each network's run is independent of which rank solves it).
+"""
+from __future__ import annotations
+
+import copy
+import json
+import time
+import traceback
+import warnings
+from pathlib import Path
+
+import numpy as np
+from mpi4py import MPI
+
+from . import network_run
+from .io import results_document, write_json
+from .run_metrics import evaluate_run
+
+STUDY_FORMAT = "fenics_fiber.study/1"
+
+
+def seed_scene(scene: dict, seed: int) -> dict:
+    s = copy.deepcopy(scene)
+    s["network"]["seed"] = seed
+    return s
+
+
+def _finished(run_dir: Path, scene: dict) -> bool:
+    """A seed is finished when its results (same scene, no error) and metrics are on disk."""
+    try:
+        doc = json.loads((run_dir / "results.json").read_text())
+    except (OSError, ValueError):
+        return False
+    same = ({k: v for k, v in doc["scene"].items() if k != "study"}
+            == {k: v for k, v in scene.items() if k != "study"})
+    return same and doc.get("error") is None and (run_dir / "metrics.json").exists()
+
+
+def run_one(scene: dict, scene_file: str, overrides: list, run_dir: Path, progress) -> dict:
+    """One network's program and its metrics; returns {"seed", "status", ...}."""
+    seed = scene["network"]["seed"]
+    if _finished(run_dir, scene):
+        progress(f"seed {seed}: finished earlier, skipped")
+        return {"seed": seed, "status": "complete", "skipped": True}
+    run_dir.mkdir(parents=True, exist_ok=True)
+    t0 = time.perf_counter()
+    result = network_run.run(scene, run_dir, MPI.COMM_SELF,
+                             progress=lambda line: progress(f"seed {seed}: {line.strip()}"))
+    doc = results_document(scene, scene_file, overrides, result, time.perf_counter() - t0)
+    write_json(run_dir / "results.json", doc)
+    evaluate_run(run_dir)
+    status = "failed" if result["error"] else "complete"
+    progress(f"seed {seed}: {status} in {time.perf_counter() - t0:.1f} s")
+    return {"seed": seed, "status": status, "error": result["error"]}
+
+
+def run_study(scene: dict, scene_file: str, overrides: list, out: Path,
+              comm=MPI.COMM_WORLD, progress=print) -> dict | None:
+    """Run this rank's seeds, then (rank 0) aggregate; returns study.json's content on rank 0."""
+    out = Path(out)
+    seeds = scene["study"]["seeds"]
+    rank, size = comm.rank, comm.size
+    if rank == 0:
+        out.mkdir(parents=True, exist_ok=True)
+    comm.Barrier()
+    t0 = time.perf_counter()
+    mine = []
+    for seed in seeds[rank::size]:
+        run_dir = out / f"seed_{seed}"
+        try:
+            mine.append(run_one(seed_scene(scene, seed), scene_file, overrides, run_dir,
+                                lambda line: progress(f"[rank {rank}] {line}")))
+        except Exception as err:    # noqa: BLE001 - one seed's crash must not stop the others
+            progress(f"[rank {rank}] seed {seed}: FAILED: {err}")
+            mine.append({"seed": seed, "status": "failed",
+                         "error": {"message": f"{type(err).__name__}: {err}",
+                                   "traceback": traceback.format_exc()}})
+    reports = comm.gather({"rank": rank, "seeds": mine, "wall_s": time.perf_counter() - t0},
+                          root=0)
+    if rank != 0:
+        return None
+    doc = aggregate(out, scene, [s for r in reports for s in r["seeds"]])
+    doc["timing"] = {"wall_s": max(r["wall_s"] for r in reports), "ranks": size,
+                     "per_rank_s": [r["wall_s"] for r in reports]}
+    write_json(out / "study.json", doc)
+    return doc
+
+
+def _stat(values: list) -> dict:
+    """mean and standard error (ddof 1) over seeds of numbers or equal-length lists; None and
+    nan entries are left out (n counts the rest)."""
+    arr = np.array([[np.nan if x is None else x for x in v] if isinstance(v, list)
+                    else (np.nan if v is None else v) for v in values], dtype=float)
+    n = np.sum(np.isfinite(arr), axis=0)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)     # empty bins, single seeds
+        mean = np.nanmean(arr, axis=0)
+        sem = np.nanstd(arr, axis=0, ddof=1) / np.sqrt(n)
+    return {"mean": mean, "sem": sem, "n": n}
+
+
+def _combine(items: list):
+    """Mean/SEM of the numeric leaves of equally shaped per-seed documents."""
+    first = items[0]
+    if isinstance(first, dict):
+        return {k: _combine([it[k] for it in items]) for k in first
+                if all(k in it for it in items)}
+    if isinstance(first, bool) or first is None and all(it is None for it in items):
+        return {"count": sum(bool(it) for it in items)} if isinstance(first, bool) else None
+    if isinstance(first, (int, float)) or first is None:
+        return _stat(items)
+    if isinstance(first, list) and (not first or isinstance(first[0], (int, float))
+                                    or first[0] is None):
+        if len({len(it) for it in items}) == 1:
+            return _stat(items)
+    return None
+
+
+def _recovery_path(rows: list) -> list:
+    """Recovery-path metrics averaged over seeds at each eps_r (round to 1e-6)."""
+    by_eps = {}
+    for row in rows:
+        for p in row["recovery_path"]:
+            by_eps.setdefault(round(p["eps_r"], 6), []).append(p)
+    return [{"eps_r": e, **{k: _stat([p[k] for p in ps])
+                            for k in ("tension_fraction", "compression_fraction", "dpsi_r")},
+             "flagged": sum(p["flagged"] for p in ps)}
+            for e, ps in sorted(by_eps.items(), reverse=True)]
+
+
+def aggregate(out: Path, scene: dict, seeds: list) -> dict:
+    """study.json from the per-seed metrics files that exist (failed seeds are listed)."""
+    metrics, provenance = {}, {}
+    for s in sorted(seeds, key=lambda s: s["seed"]):
+        path = out / f"seed_{s['seed']}" / "metrics.json"
+        if path.exists():
+            metrics[s["seed"]] = json.loads(path.read_text())
+            res = json.loads((out / f"seed_{s['seed']}" / "results.json").read_text())
+            provenance[s["seed"]] = {"versions": res["versions"], "solver": res["solver"],
+                                     "error": res["error"], "timing": res["timing"]}
+    levels = []
+    for level in sorted(set(scene["load"]["levels"])):
+        rows = [next(r for r in m["levels"] if abs(r["level"] - level) < 1e-9)
+                for m in metrics.values()
+                if any(abs(r["level"] - level) < 1e-9 for r in m["levels"])]
+        entry = {"level": level, "n_seeds": {}}
+        for phase in ("contracted", "recovered"):
+            have = [r[phase] for r in rows if r[phase] is not None]
+            entry["n_seeds"][phase] = len(have)
+            entry[phase] = _combine(have) if have else None
+        entry["recovery_path"] = _recovery_path([r for r in rows if r["recovered"]])
+        levels.append(entry)
+    _normalise_stiffness(levels)
+    refs = [m["reference"] for m in metrics.values()]
+    return {"format": STUDY_FORMAT, "scene": scene,
+            "seeds": {str(s["seed"]): {k: v for k, v in s.items() if k != "seed"}
+                      for s in seeds},
+            "completed_seeds": sorted(metrics),
+            "provenance": provenance,
+            "r": next(iter(metrics.values()))["r"] if metrics else [],
+            "reference": _combine(refs) if refs else None,
+            "levels": levels}
+
+
+def _normalise_stiffness(levels: list):
+    """k / k_max, k_max = the largest mean k of the family (DESIGN.md: 'k / k_max')."""
+    for phase in ("contracted", "recovered"):
+        have = [lv[phase] for lv in levels if lv[phase] is not None and "k" in lv[phase]]
+        for h in (have[0]["k"] if have else {}):
+            means = np.array([np.nan if e["k"][h] is None else e["k"][h]["mean"]
+                              for e in have], dtype=float)
+            k_max = np.nanmax(means) if np.isfinite(means).any() else np.nan
+            for e in have:
+                st = e["k"][h]
+                e.setdefault("k_normalised", {})[h] = None if st is None or not (
+                    k_max > 0) else {"mean": st["mean"] / k_max, "sem": st["sem"] / k_max,
+                                     "n": st["n"], "k_max": k_max}
