@@ -38,6 +38,13 @@ def tangent(mesh):
     return t / ufl.sqrt(ufl.dot(t, t))
 
 
+def contour_density(w, mesh):
+    """|t0 + du/ds|: deformed length per unit reference length (its integral is the contour)."""
+    t0 = tangent(mesh)
+    a = t0 + ufl.dot(ufl.grad(ufl.as_vector([w[0], w[1]])), t0)
+    return ufl.sqrt(ufl.dot(a, a))
+
+
 def strains(w, mesh, kinematics: str):
     t0 = tangent(mesh)
     n0 = ufl.as_vector([-t0[1], t0[0]])

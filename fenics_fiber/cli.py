@@ -36,6 +36,8 @@ def _parser() -> argparse.ArgumentParser:
     st.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                     help="e.g. --set study.seeds=[1,2] --set load.levels=[0.3,0.6]")
     st.add_argument("--out", required=True, help="output directory")
+    st.add_argument("--metrics-only", action="store_true",
+                    help="solve nothing: recompute the metrics of finished seeds and study.json")
     fg = sub.add_parser("figures", help="draw the paper's figures from a study directory "
                         "(PNG + PDF in DIR/figures; nothing is re-solved)")
     fg.add_argument("study_dir", help="directory written by `fenics-fiber study`")
@@ -107,7 +109,8 @@ def network_command(scene_path: str, overrides: list[str], out: str, mesh: bool)
     return 0
 
 
-def study_command(scene_path: str, overrides: list[str], out: str) -> int:
+def study_command(scene_path: str, overrides: list[str], out: str,
+                  metrics_only: bool = False) -> int:
     from . import scene as scene_mod
     resolved = scene_mod.load(scene_path, overrides)
     if resolved["geometry"]["type"] != "network":
@@ -117,7 +120,7 @@ def study_command(scene_path: str, overrides: list[str], out: str) -> int:
     from mpi4py import MPI
     from .study import run_study
     doc = run_study(resolved, scene_path, overrides, Path(out),
-                    progress=lambda line: print(line, flush=True))
+                    progress=lambda line: print(line, flush=True), metrics_only=metrics_only)
     if MPI.COMM_WORLD.rank != 0:
         return 0
     failed = [s for s, r in doc["seeds"].items() if r["status"] != "complete"]
@@ -154,7 +157,7 @@ def main(argv: list[str] | None = None) -> int:
         if args.command == "network":
             return network_command(args.scene, args.set, args.out, not args.no_mesh)
         if args.command == "study":
-            return study_command(args.scene, args.set, args.out)
+            return study_command(args.scene, args.set, args.out, args.metrics_only)
         if args.command == "figures":
             return figures_command(args.study_dir)
         return run_command(args.scene, args.set, args.out)

@@ -18,6 +18,7 @@ from scipy.spatial import cKDTree
 DR = 0.5                  # L_f: bin width
 SAMPLE_SPACING = 0.05     # L_f: largest spacing of the material points along a fiber
 BANDWIDTH = 0.25          # L_f: Gaussian kernel of the density estimate
+KERNEL_CUT = 5.0          # bandwidths: the kernel is zero beyond
 GRID = 64                 # points per side of the heterogeneity grid
 
 
@@ -104,10 +105,12 @@ def tension_fraction(N: np.ndarray, lengths: np.ndarray, mask: np.ndarray,
 def kde_density(points: np.ndarray, weights: np.ndarray, at: np.ndarray,
                 bandwidth: float = BANDWIDTH) -> np.ndarray:
     """Gaussian kernel estimate of the fiber length per area (L_f / L_f^2) at `at`: each point
-    carries its reference length `weights`; the kernel is cut at 4 bandwidths."""
+    carries its reference length `weights`; the kernel is cut at KERNEL_CUT bandwidths and
+    rescaled to unit mass."""
     tree, probe = cKDTree(points), cKDTree(at)
-    pairs = probe.sparse_distance_matrix(tree, 4 * bandwidth, output_type="coo_matrix")
-    k = np.exp(-0.5 * (pairs.data / bandwidth) ** 2) / (2 * np.pi * bandwidth ** 2)
+    pairs = probe.sparse_distance_matrix(tree, KERNEL_CUT * bandwidth, output_type="coo_matrix")
+    k = np.exp(-0.5 * (pairs.data / bandwidth) ** 2) / (
+        2 * np.pi * bandwidth ** 2 * -np.expm1(-0.5 * KERNEL_CUT ** 2))
     return np.bincount(pairs.row, weights=k * weights[pairs.col], minlength=len(at))
 
 

@@ -106,13 +106,11 @@ class NetworkModel:
         self.cell_segment = cell_tags.values[order] - 1
         V0 = compat.function_space(mesh, "DG", 0)
         self._cell_dof = compat.dg0_cell_dofs(V0)
-        w = self.forms.w
-        t0 = beam.tangent(mesh)
-        a = t0 + ufl.dot(ufl.grad(ufl.as_vector([w[0], w[1]])), t0)
         # contour length and axial force with the beam's own quadrature (its strains are
         # exact at the Gauss points only)
         v0 = ufl.TestFunction(V0)
-        self._contour_form = compat.form(ufl.sqrt(ufl.dot(a, a)) * v0 * self.forms.dx)
+        self._contour_form = compat.form(beam.contour_density(self.forms.w, mesh) * v0
+                                         * self.forms.dx)
         self._force_form = compat.form(self.forms.axial_force * v0 * self.forms.dx)
         self._energy_form = compat.form(self.forms.energy_density * v0 * self.forms.dx)
         self.cell_blocks = np.array([V.dofmap.cell_dofs(c) for c in range(n_cells)])

@@ -32,7 +32,7 @@ class RunMetrics:
         mp = self.doc["scene"]["metrics"]
         self.threshold = (mp["tension_threshold"], mp["force_floor"])
         self.region = {h: (g.seg_r >= 0) & (g.seg_r < h) for h in REGIONS}
-        near = g.sample_r < max(REGIONS) + 4 * m.BANDWIDTH + 1.0
+        near = g.sample_r < max(REGIONS) + m.KERNEL_CUT * m.BANDWIDTH + 1.0
         self.near = near
         self.ref_points = g.sample_X[near]
         self.points_in = {h: (g.sample_r[near] >= 0) & (g.sample_r[near] < h) for h in REGIONS}

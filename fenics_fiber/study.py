@@ -44,12 +44,20 @@ def _finished(run_dir: Path, scene: dict) -> bool:
     return same and doc.get("error") is None and (run_dir / "metrics.json").exists()
 
 
-def run_one(scene: dict, scene_file: str, overrides: list, run_dir: Path, progress) -> dict:
-    """One network's program and its metrics; returns {"seed", "status", ...}."""
+def run_one(scene: dict, scene_file: str, overrides: list, run_dir: Path, progress,
+            metrics_only: bool = False) -> dict:
+    """One network's program and its metrics; returns {"seed", "status", ...}.
+    metrics_only: recompute metrics.json from the saved states of a finished seed."""
     seed = scene["network"]["seed"]
     if _finished(run_dir, scene):
-        progress(f"seed {seed}: finished earlier, skipped")
+        if metrics_only:
+            evaluate_run(run_dir)
+        progress(f"seed {seed}: finished earlier, "
+                 + ("metrics recomputed" if metrics_only else "skipped"))
         return {"seed": seed, "status": "complete", "skipped": True}
+    if metrics_only:
+        progress(f"seed {seed}: not finished; no metrics")
+        return {"seed": seed, "status": "not_run", "error": {"message": "not run yet"}}
     run_dir.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
     result = network_run.run(scene, run_dir, MPI.COMM_SELF,
@@ -63,7 +71,7 @@ def run_one(scene: dict, scene_file: str, overrides: list, run_dir: Path, progre
 
 
 def run_study(scene: dict, scene_file: str, overrides: list, out: Path,
-              comm=MPI.COMM_WORLD, progress=print) -> dict | None:
+              comm=MPI.COMM_WORLD, progress=print, metrics_only: bool = False) -> dict | None:
     """Run this rank's seeds, then (rank 0) aggregate; returns study.json's content on rank 0."""
     out = Path(out)
     seeds = scene["study"]["seeds"]
@@ -77,7 +85,7 @@ def run_study(scene: dict, scene_file: str, overrides: list, out: Path,
         run_dir = out / f"seed_{seed}"
         try:
             mine.append(run_one(seed_scene(scene, seed), scene_file, overrides, run_dir,
-                                lambda line: progress(f"[rank {rank}] {line}")))
+                                lambda line: progress(f"[rank {rank}] {line}"), metrics_only))
         except Exception as err:    # noqa: BLE001 - one seed's crash must not stop the others
             progress(f"[rank {rank}] seed {seed}: FAILED: {err}")
             mine.append({"seed": seed, "status": "failed",
