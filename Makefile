@@ -1,7 +1,10 @@
-# make setup | make test | make demo | make bench   (all idempotent; each sets up what it needs)
+# make setup | make test | make demo | make study | make bench   (idempotent; each sets up what
+# it needs). Runs are resumable: rerunning skips what is finished.
 PY := .venv/bin/python
+FF := .venv/bin/fenics-fiber
+MPIRUN := mpirun $(if $(filter 0,$(shell id -u)),--allow-run-as-root,) -n 2
 
-.PHONY: setup test demo bench clean
+.PHONY: setup test demo study bench clean
 
 setup:
 	@tools/setup.sh
@@ -9,10 +12,18 @@ setup:
 test: setup
 	@tools/run-tests.sh
 
+# the paper's study, reduced: 2 networks x 3 levels on 2 MPI ranks, then its figures
 demo: setup
-	.venv/bin/fenics-fiber run scenes/paper.toml --set "load.levels=[0.2, 0.4, 0.6]" --out out/demo/paper
-	$(PY) demos/render_network.py out/demo/paper --level 0.6
+	$(MPIRUN) $(FF) study scenes/paper.toml --set "study.seeds=[1, 2]" \
+	    --set "load.levels=[0.2, 0.4, 0.6]" --out out/demo/study
+	$(FF) figures out/demo/study
+	$(PY) demos/render_network.py out/demo/study/seed_1 --level 0.6
 	$(PY) demos/render_beam.py --out out/demo/cantilever
+
+# the full study: 8 networks x 13 levels (about 5 min on 2 ranks here), then its figures
+study: setup
+	$(MPIRUN) $(FF) study scenes/paper.toml --out out/study
+	$(FF) figures out/study
 
 bench: setup
 	$(PY) benchmarks/beam_convergence.py --out out/bench

@@ -87,8 +87,7 @@ def network_command(scene_path: str, overrides: list[str], out: str, mesh: bool)
     p = resolved["network"]
     timing = {}
     t0 = time.perf_counter()
-    net = network.cut_inclusion(network.generate(p), resolved["inclusion"]["diameter"],
-                                p["min_segment"] * p["fiber_length"])
+    net = network.scene_network(resolved)
     timing["generate"] = time.perf_counter() - t0
     stats = network.statistics(net)
     save_network(net, out_dir / "network.geom.json", p)

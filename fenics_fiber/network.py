@@ -323,6 +323,17 @@ def _generate_once(p: dict, generation_density: float) -> Network:
 
 # -- inclusion cut and cluster pruning ------------------------------------------------------
 
+def scene_network(scene: dict) -> Network:
+    """The network of a scene: network.file if given, else generated; inclusion rules applied."""
+    p, inc = scene["network"], scene["inclusion"]
+    if p["file"]:
+        from .io import load_network
+        net = load_network(p["file"])
+    else:
+        net = generate(p)
+    return cut_inclusion(net, inc["diameter"], p["min_segment"] * p["fiber_length"])
+
+
 def cut_inclusion(net: Network, diameter: float, min_segment: float,
                   center=(0.0, 0.0)) -> Network:
     """Apply the inclusion rules (DESIGN.md section 1) and drop clusters not attached to it.

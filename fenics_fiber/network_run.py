@@ -36,8 +36,7 @@ class NetworkModel:
         p, inc = scene["network"], scene["inclusion"]
         self.scene = scene
         t0 = time.perf_counter()
-        self.net = network.cut_inclusion(network.generate(p), inc["diameter"],
-                                         p["min_segment"] * p["fiber_length"])
+        self.net = network.scene_network(scene)
         self.timing = {"generate": time.perf_counter() - t0}
         t0 = time.perf_counter()
         meshes = mesh_network(self.net, p["elements_per_segment"], comm, inclusion=False,
@@ -238,6 +237,7 @@ def run(scene: dict, out: Path, comm=MPI.COMM_WORLD, progress=print,
     scene_hash = hashlib.sha1(json.dumps(
         {k: v for k, v in scene.items() if k not in ("load", "study")} | {"load": {
             k: v for k, v in load.items() if k != "levels"}}, sort_keys=True).encode()
+        + (Path(scene["network"]["file"]).read_bytes() if scene["network"]["file"] else b"")
     ).hexdigest()
     levels = sorted(set(load["levels"]))
     model = NetworkModel(scene, comm)

@@ -36,15 +36,17 @@ class RunMetrics:
         self.near = near
         self.ref_points = g.sample_X[near]
         self.points_in = {h: (g.sample_r[near] >= 0) & (g.sample_r[near] < h) for h in REGIONS}
-        self._rho_ref = {h: self._density(np.zeros_like(self.ref_points), h) for h in REGIONS}
+        self._rho_ref = self._density(np.zeros_like(self.ref_points))
 
     def _state(self, entry) -> m.FiberState:
         return m.FiberState.load(self.dir / entry["state_file"])
 
-    def _density(self, u_near: np.ndarray, h: float) -> float:
+    def _density(self, u_near: np.ndarray) -> dict:
+        """Mean kernel density at the deformed positions of each region's points."""
         pts = self.ref_points + u_near
-        at = pts[self.points_in[h]]
-        return float(m.kde_density(pts, self.geo.sample_weight[self.near], at).mean())
+        widest = self.points_in[max(REGIONS)]
+        rho = m.kde_density(pts, self.geo.sample_weight[self.near], pts[widest])
+        return {h: float(rho[self.points_in[h][widest]].mean()) for h in REGIONS}
 
     def _u_near(self, st: m.FiberState) -> np.ndarray:
         return self.geo.sample_displacement(st.w)[self.near]
@@ -58,6 +60,7 @@ class RunMetrics:
         dS = m.gradient_magnitude(S, m.DR, g.fiber_length)
         thr = m.force_threshold(st.N, *self.threshold)
         u_near = self._u_near(st)
+        rho = self._density(u_near)
         return {
             "S": S, "dSdr": dS,
             "dSdr_r": {h: m.region_mean(dS, self.r, h) for h in REGIONS},
@@ -67,7 +70,7 @@ class RunMetrics:
                                                            self.region[h], thr)
                                      for h in REGIONS},
             "force_threshold": thr,
-            "rho": {h: self._density(u_near, h) / self._rho_ref[h] for h in REGIONS},
+            "rho": {h: rho[h] / self._rho_ref[h] for h in REGIONS},
             "W": {h: float(st.energy[self.region[h]].sum()) for h in REGIONS},
             "energy_total": float(st.energy.sum()),
             "max_displacement": float(np.abs(u_near).max()),

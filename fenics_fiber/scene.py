@@ -74,6 +74,9 @@ SCHEMA: dict[str, dict[str, Field]] = {
         "elements": _int("elements per member (P2, 2-point Gauss)", 8, 1, 100000),
     },
     "network": {
+        "file": Field(str, "", "a network.geom.json to use instead of generating one (nodes, "
+                      "segments, domain_size; the inclusion rules are applied to it, generator "
+                      "keys are ignored); empty: generate"),
         "seed": _int("random seed of the network (numpy Generator)", 1, 0),
         "domain_size": _num("side of the square domain, L_f", 23.0, lambda v: v >= 4,
                             "a number >= 4 (a few L_f)"),
@@ -282,6 +285,9 @@ def _check_consistency(s: dict) -> None:
                          "network does", load["type"])
     if g["type"] == "network":
         net, inc = s["network"], s["inclusion"]
+        if net["file"] and not Path(net["file"]).is_file():
+            raise SceneError("network.file", "must name an existing network.geom.json",
+                             net["file"])
         if inc["diameter"] >= 0.5 * net["domain_size"]:
             raise SceneError("inclusion.diameter", f"must be smaller than half the domain "
                              f"(network.domain_size = {net['domain_size']:g})", inc["diameter"])

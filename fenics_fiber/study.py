@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import copy
 import json
+import resource
 import time
 import traceback
 import warnings
@@ -91,13 +92,15 @@ def run_study(scene: dict, scene_file: str, overrides: list, out: Path,
             mine.append({"seed": seed, "status": "failed",
                          "error": {"message": f"{type(err).__name__}: {err}",
                                    "traceback": traceback.format_exc()}})
-    reports = comm.gather({"rank": rank, "seeds": mine, "wall_s": time.perf_counter() - t0},
-                          root=0)
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024       # KiB -> MiB
+    reports = comm.gather({"rank": rank, "seeds": mine, "wall_s": time.perf_counter() - t0,
+                           "peak_rss_mib": peak}, root=0)
     if rank != 0:
         return None
     doc = aggregate(out, scene, [s for r in reports for s in r["seeds"]])
     doc["timing"] = {"wall_s": max(r["wall_s"] for r in reports), "ranks": size,
-                     "per_rank_s": [r["wall_s"] for r in reports]}
+                     "per_rank_s": [r["wall_s"] for r in reports],
+                     "peak_rss_mib": max(r["peak_rss_mib"] for r in reports)}
     write_json(out / "study.json", doc)
     return doc
 

@@ -2,7 +2,11 @@
 from __future__ import annotations
 
 import logging
+import os
 from pathlib import Path
+
+# the environment before this process became an MPI singleton (child mpirun needs it clean)
+ENV_BEFORE_MPI = dict(os.environ)
 
 import pytest
 

@@ -1,7 +1,6 @@
 """The ensemble on a small network (10 L_f): metrics from saved states, serial = MPI, resume,
 and figures drawn from the study's files alone."""
 import json
-import os
 import shutil
 import subprocess
 import sys
@@ -9,7 +8,7 @@ import sys
 import numpy as np
 import pytest
 
-from conftest import ROOT, SCENES
+from conftest import ENV_BEFORE_MPI, ROOT, SCENES
 
 SMALL = ["network.domain_size=10", "output.xdmf=false", "load.levels=[0.2, 0.4]",
          "study.seeds=[1, 2]"]
@@ -23,9 +22,10 @@ def study(out, *extra, mpi=0):
     if mpi:
         args = [shutil.which("mpirun"), "--allow-run-as-root", "--oversubscribe", "-n", str(mpi)] \
             + args
-    # this process is an MPI singleton: its OMPI_/PMIX_ variables would confuse a child mpirun
-    env = {k: v for k, v in os.environ.items() if not k.startswith(("OMPI_", "PMIX_", "PRTE_"))}
-    return subprocess.run(args, capture_output=True, text=True, cwd=ROOT, timeout=900, env=env)
+    # this process is an MPI singleton: the OMPI_/PMIX_ variables it added would confuse a
+    # child mpirun, so children get the environment from before MPI started
+    return subprocess.run(args, capture_output=True, text=True, cwd=ROOT, timeout=900,
+                          env=ENV_BEFORE_MPI)
 
 
 @pytest.fixture(scope="module")
