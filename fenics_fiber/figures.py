@@ -20,6 +20,7 @@ import numpy as np  # noqa: E402
 from matplotlib.collections import LineCollection  # noqa: E402
 
 from . import metrics as m  # noqa: E402
+from .io import lookup  # noqa: E402
 
 ROUND_OFF = 1e-9        # L_f: per-fiber defects below this are drawn as none (round-off)
 H = ("2.0", "1.0", "0.5")
@@ -44,11 +45,7 @@ class Study:
 
     def get(self, lv, path: str, stat="mean"):
         """A study value by dotted path ('recovered.dpsi.profile'), or None."""
-        node = lv
-        for key in path.split("."):
-            if node is None or key not in node:
-                return None
-            node = node[key]
+        node = lookup(lv, path)
         return None if node is None else node.get(stat)
 
     def footer(self) -> str:
@@ -236,7 +233,7 @@ def _maps(st: Study, written):
             continue
         dxi = (m.FiberState.load(seed_dir / rec["state_file"]).xi
                - m.FiberState.load(seed_dir / c_state["state_file"]).xi)
-        vmax = max(float(dxi.max()), 1e-3)
+        vmax = max(float(dxi.max()), ROUND_OFF)
         reds = plt.get_cmap("Reds")
         _map(st, seed_dir, rec, dxi,
              lambda v: np.where((v > ROUND_OFF)[:, None], reds(np.clip(v / vmax, 0.15, 1)),

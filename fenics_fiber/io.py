@@ -83,6 +83,24 @@ def results_document(scene: dict, scene_file: str, overrides: list, result: dict
     return doc
 
 
+def lookup(doc, path: str):
+    """doc['a']['b']['2.0'] for path 'a.b.2.0' (keys may contain dots: the region sizes);
+    None where the path does not exist."""
+    node, parts = doc, path.split(".")
+    i = 0
+    while i < len(parts):
+        if not isinstance(node, dict):
+            return None
+        for j in range(len(parts), i, -1):          # the longest key that exists
+            key = ".".join(parts[i:j])
+            if key in node:
+                node, i = node[key], j
+                break
+        else:
+            return None
+    return node
+
+
 def write_json(path: Path, data: dict):
     """Write atomically: a crash never leaves a half-written results file."""
     path = Path(path)

@@ -99,6 +99,8 @@ def run_study(scene: dict, scene_file: str, overrides: list, out: Path,
         return None
     doc = aggregate(out, scene, [s for r in reports for s in r["seeds"]])
     doc["timing"] = {"wall_s": max(r["wall_s"] for r in reports), "ranks": size,
+                     "note": "this invocation only (a rerun skips finished seeds); each seed's "
+                             "own solve time is in provenance[seed].timing.total",
                      "per_rank_s": [r["wall_s"] for r in reports],
                      "peak_rss_mib": max(r["peak_rss_mib"] for r in reports)}
     write_json(out / "study.json", doc)
@@ -182,13 +184,14 @@ def aggregate(out: Path, scene: dict, seeds: list) -> dict:
 
 
 def _normalise_stiffness(levels: list):
-    """k / k_max, k_max = the largest mean k of the family (DESIGN.md: 'k / k_max')."""
+    """k / k_max with k_max = the largest |mean k| of the family (DESIGN.md's 'k / k_max',
+    which assumes some k > 0; the absolute value keeps the sign when every k is negative)."""
     for phase in ("contracted", "recovered"):
         have = [lv[phase] for lv in levels if lv[phase] is not None and "k" in lv[phase]]
         for h in (have[0]["k"] if have else {}):
             means = np.array([np.nan if e["k"][h] is None else e["k"][h]["mean"]
                               for e in have], dtype=float)
-            k_max = np.nanmax(means) if np.isfinite(means).any() else np.nan
+            k_max = np.nanmax(np.abs(means)) if np.isfinite(means).any() else np.nan
             for e in have:
                 st = e["k"][h]
                 e.setdefault("k_normalised", {})[h] = None if st is None or not (

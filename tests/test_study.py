@@ -124,6 +124,14 @@ def test_figures_from_the_study_files(serial, tmp_path):
                 "figS6e_tension_vs_k", "fig4d_tension_map", "fig4ab_zones"):
         assert fig in names
     assert len(list((copy / "figures").glob("*.pdf"))) == len(names)
+    # the plotted values are found (region keys contain dots: '2.0')
+    from fenics_fiber.figures import Study
+    st = Study(copy)
+    top = st.levels[-1]
+    for path in ("recovered.chi_normalised.2.0", "recovered.psi2.region_total.0.5",
+                 "contracted.dSdr_r.2.0", "recovered.rho.1.0", "contracted.psi1.profile"):
+        assert st.get(top, path) is not None, path
+    assert st.get(top, "recovered.no_such_metric.2.0") is None
 
 
 def test_a_failing_seed_is_reported_and_the_others_finish(tmp_path, monkeypatch):
