@@ -198,6 +198,18 @@ class Continuation:
             self.stats.failed_solves += 1
         return ok, int(n)
 
+    def relax(self, lam: float) -> tuple[bool, int, str]:
+        """Static equilibrium at lam from the current w: plain Newton, then (if the scene's
+        stabilisation allows) the proximal iteration from the same start. Returns
+        (converged, iterations, how)."""
+        x0 = self.x.array.copy()
+        ok, n = self.solve_at(lam)
+        if ok or self.opts["stabilisation"] != "proximal":
+            return ok, n, "newton"
+        self.x.array[:] = x0
+        ok, m = self._proximal(lam)
+        return ok, n + m, "proximal"
+
     def _proximal(self, lam: float, curvature: float | None = None) -> tuple[bool, int]:
         """Pseudo-dynamic fallback from the current w at load lam; ends with undamped Newton.
 

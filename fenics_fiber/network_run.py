@@ -398,20 +398,21 @@ def _run_dynamic(scene, out, model, cont, ctx, levels, timing, t_start, progress
     records = []
 
     def end_check(load):
-        """Static re-solve from the dynamic end state; the difference split into rigid motion."""
+        """Static re-solve from the dynamic end state (Newton, then the proximal iteration if
+    Newton fails); the difference split into rigid motion."""
         x_dyn = cont.x.array.copy()
         dyn_state = cont.states[-1]
-        ok, n = cont.solve_at(load)
+        ok, n, how = cont.relax(load)
         if not ok:
             cont.x.array[:] = x_dyn
-            return {"converged": False}
+            return {"converged": False, "how": how}
         static = cont.certify(load, n, 0.0, "static_resolve")
         static.extra.update(model.observables())
         d = (cont.x.array - x_dyn).reshape(-1, 3)
         u_dyn = x_dyn.reshape(-1, 3)[:, :2]
         split = rigid_split(d[:, :2], d[:, 2], X + u_dyn, model.c)
         cont.x.array[:] = x_dyn               # the dynamic path goes on from its own state
-        return {"converged": True, "static_state": static.to_dict(), **split,
+        return {"converged": True, "how": how, "static_state": static.to_dict(), **split,
                 "energy_difference": dyn_state.energy - static.energy}
 
     for level in levels:
