@@ -53,6 +53,7 @@ HEADLINE = [
     ("|dS/dr|_r contracted", "contracted.dSdr_r.2.0", "scalar"),
 ]
 R_PROFILE = 4.0     # L_f: profiles compared over r_j <= this
+ROUND_OFF = 1e-9    # a metric whose reference size is below this is round-off
 
 
 def run_setting(name: str, out: Path) -> Path:
@@ -74,7 +75,7 @@ def load(d: Path) -> dict:
     out = {"seeds": {}, "cost": {"solve_s": 0.0, "newton_iterations": 0, "dofs": None,
                                  "flagged_states": 0}}
     study = json.loads((d / "study.json").read_text())
-    out["cost"]["peak_rss_mib"] = study["timing"].get("peak_rss_mib")
+    out["cost"]["peak_rss_mib"] = 0.0
     out["complete"] = study["completed_seeds"] == SEEDS and all(
         v["status"] == "complete" for v in study["seeds"].values())
     for seed in study["completed_seeds"]:
@@ -84,6 +85,8 @@ def load(d: Path) -> dict:
         out["r"] = np.array(met["r"])
         c = out["cost"]
         c["solve_s"] += res["timing"]["total"]
+        c["peak_rss_mib"] = max(c["peak_rss_mib"], res["timing"].get("peak_rss_mib") or
+                                study["timing"]["peak_rss_mib"])
         c["newton_iterations"] += res["solver"]["newton_iterations"]
         c["dofs"] = res["solver"]["dofs"]
         c["flagged_states"] += sum(bool(s["flagged"]) for s in res["states"])
@@ -91,7 +94,8 @@ def load(d: Path) -> dict:
 
 
 def errors(run: dict, ref: dict) -> dict:
-    """Largest absolute difference over seeds and levels of each headline metric."""
+    """Largest absolute difference over the seeds and levels the reference has, of each
+    headline metric (nan when the setting lacks one of them)."""
     result = {}
     for label, path, kind in HEADLINE:
         worst = 0.0
@@ -99,7 +103,9 @@ def errors(run: dict, ref: dict) -> dict:
             for level, ref_row in rows.items():
                 row = run["seeds"].get(seed, {}).get(level)
                 a, b = lookup(row, path) if row else None, lookup(ref_row, path)
-                if a is None or b is None:
+                if b is None:               # the reference has no such state: not compared
+                    continue
+                if a is None:               # the setting lost a state the reference has
                     worst = np.nan
                     continue
                 a = np.array(a, dtype=float)
@@ -144,8 +150,10 @@ def main():
         if n not in data:
             continue
         e_ref, e_def = errors(data[n], ref), errors(data[n], default)
-        # the headline error: the largest error relative to the metric's size
-        rel = max(e_ref[k] / sizes[k] for k in e_ref if sizes[k] > 0)
+        # the headline error: the largest error relative to the metric's size, over the
+        # metrics that are not at round-off in the reference (xi after a static recovery is)
+        rel = max((e_ref[k] / sizes[k] for k in e_ref if sizes[k] > ROUND_OFF),
+                  default=np.nan)
         rows.append({"setting": n, "overrides": SETTINGS[n], "complete": data[n]["complete"],
                      **data[n]["cost"], "error_vs_reference": e_ref,
                      "error_vs_default": e_def, "headline_relative_error": rel})
@@ -175,6 +183,8 @@ def pareto(rows, path):
     import matplotlib.pyplot as plt
     fig, ax = plt.subplots(figsize=(6, 4.2))
     for r in rows:
+        if not np.isfinite(r["headline_relative_error"]):
+            continue
         e = max(r["headline_relative_error"], 1e-16)
         ax.scatter(r["solve_s"], e, color="C3" if r["setting"].startswith("dynamic") else "C0")
         ax.annotate(r["setting"], (r["solve_s"], e), fontsize=6, xytext=(3, 2),

@@ -215,7 +215,12 @@ class Continuation:
 
         mu starts at proximal_weight * mean|diag K| and halves (quarters after fast inner
         solves) down to 2 |lowest eigenvalue|, so an unstable mode grows by ~2x per step
-        while each inner problem K + mu I stays positive definite.
+        while each inner problem K + mu I stays positive definite. Near a fold the iteration
+        creeps: successive moves shrink by a steady ratio q close to 1. Then the remaining
+        distance, move q / (1 - q), decides when to stop, and an Aitken step (the move times
+        q / (1 - q)) jumps ahead. If the final undamped Newton fails, the iteration resumes
+        (three rounds at most), unless Newton stayed within displacement_tol of the proximal
+        end state (a round-off failure of its increment criterion).
         """
         p = self.problem
         self.stats.proximal_activations += 1
@@ -231,6 +236,32 @@ class Continuation:
         mu = max(self.opts["proximal_weight"] * diag_mean, floor)
         p.anchor = self.x.copy()
         total = 0
+        for _round in range(3):
+            ok, n, mu = self._proximal_round(lam, mu, floor, diag_mean)
+            total += n
+            if not ok:
+                break
+            x_end = self.x.array.copy()
+            ok, n = self.solve_at(lam)
+            total += n
+            if ok:
+                break
+            # near a fold Newton's own increment criterion can fail on round-off alone
+            # (increments ~1e-11 against atol 1e-12): if Newton did not move the proximal
+            # end state beyond the certificate's tolerance, keep that state; the certificate
+            # (Newton correction |K^-1 r|) then decides whether it is an equilibrium
+            if np.abs(self.x.array - x_end).max() < self.opts["displacement_tol"]:
+                self.x.array[:] = x_end
+                ok = True
+                break
+        self.stats.proximal_iterations += total
+        return ok, total
+
+    def _proximal_round(self, lam, mu, floor, diag_mean) -> tuple[bool, int, float]:
+        """Proximal iterations until w stops moving; returns (ok, Newton iterations, mu)."""
+        p = self.problem
+        total, moves = 0, []
+        tol = 1e-9 * max(np.linalg.norm(self.x.array), 1.0)
         try:
             for _ in range(500):
                 p.anchor.array[:] = self.x.array
@@ -240,18 +271,25 @@ class Continuation:
                 if not ok:
                     self.x.array[:] = p.anchor.array
                     mu *= 10.0
+                    moves.clear()
                     if mu > 1e6 * diag_mean:
-                        return False, total
+                        return False, total, mu
                     continue
                 move = np.linalg.norm(self.x.array - p.anchor.array)
-                if move < 1e-9 * max(np.linalg.norm(self.x.array), 1.0):
+                moves.append(move)
+                q = moves[-1] / moves[-2] if len(moves) > 1 and moves[-2] > 0 else 0.0
+                remaining = move * q / (1.0 - q) if 0.0 < q < 1.0 else move
+                if move < tol and remaining < 10 * tol:
                     break
+                steady = len(moves) > 5 and mu == floor and 0.5 < q < 0.999 and all(
+                    abs(moves[-k] / moves[-k - 1] - q) < 0.01 for k in range(2, 5))
+                if steady:            # Aitken: jump ahead along the creeping direction
+                    self.x.array[:] += (self.x.array - p.anchor.array) * (q / (1.0 - q))
+                    moves.clear()
                 mu = max(mu * (0.25 if n <= 3 else 0.5), floor)
         finally:
             p.mu = 0.0
-        self.stats.proximal_iterations += total
-        ok, n = self.solve_at(lam)
-        return ok, total + n
+        return True, total, mu
 
     def internal_force(self) -> PETSc.Vec:
         """dU/dw at the current state, no Dirichlet rows applied (reactions included)."""

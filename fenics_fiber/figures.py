@@ -35,7 +35,7 @@ class Study:
         self.dir = Path(study_dir)
         self.doc = json.loads((self.dir / "study.json").read_text())
         self.r = _arr(self.doc["r"])
-        self.levels = [lv for lv in self.doc["levels"]]
+        self.levels = self.doc["levels"]
         self.eps = np.array([lv["level"] for lv in self.levels])
         self.norm = plt.Normalize(0.0, max(self.eps.max(), 1e-9))
         self.cmap = plt.get_cmap("viridis")
@@ -194,10 +194,11 @@ def _maps(st: Study, written):
     top = max(st.eps)
     contracted = [s for s in states if s["phase"] == "contraction" and abs(s["eps_r"] - top)
                   < 1e-9]
-    recovered = {}
+    recovered = {}                  # level -> the last state of its recovery, if it reached 0
     for s in states:
         if s["phase"] == "recovery":
             recovered[s["level"]] = s
+    recovered = {k: s for k, s in recovered.items() if abs(s["eps_r"]) < 1e-9}
     thr = st.doc["scene"]["metrics"]
 
     def force_colours(state_entry):
@@ -224,9 +225,8 @@ def _maps(st: Study, written):
                                  [x] for x in v]),
              f"Fig. 4a-b: seed {seeds[0]} at {top:.0%}: aligned (S > 0.5, yellow), interface "
              "(magenta), random (S <= 0.15, grey)", "fig4ab_zones", written)
-    for lv_key, rec in sorted(recovered.items()):
-        if abs(lv_key - top) > 1e-9 and lv_key != min(recovered):
-            continue
+    for lv_key in sorted({min(recovered), max(recovered)} if recovered else ()):
+        rec = recovered[lv_key]
         c_state = next((s for s in states if s["phase"] == "contraction"
                         and abs(s["eps_r"] - lv_key) < 1e-9), None)
         if c_state is None:

@@ -64,6 +64,8 @@ def run_one(scene: dict, scene_file: str, overrides: list, run_dir: Path, progre
     result = network_run.run(scene, run_dir, MPI.COMM_SELF,
                              progress=lambda line: progress(f"seed {seed}: {line.strip()}"))
     doc = results_document(scene, scene_file, overrides, result, time.perf_counter() - t0)
+    # cumulative within the rank's process: the largest of the seeds it has run so far
+    doc["timing"]["peak_rss_mib"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     write_json(run_dir / "results.json", doc)
     evaluate_run(run_dir)
     status = "failed" if result["error"] else "complete"

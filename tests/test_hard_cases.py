@@ -131,3 +131,20 @@ def test_hand_built_network_to_sixty_percent(tmp_path, edit):
     rec = r["recoveries"][0]
     assert rec["status"] == "complete", rec["error"]
     assert rec["final"]["negative_eigenvalues"] == 0 and not rec["final"]["flagged"]
+
+
+@pytest.mark.slow
+def test_fold_on_the_finest_mesh_is_passed(tmp_path):
+    """Seed 1 of the paper's 23 L_f network with 8 elements per segment meets a fold at
+    eps_r = 0.0798 (lowest eigenvalue 1.6e-10). There the proximal iteration creeps: its
+    moves shrink by 2.5% per iteration. And undamped Newton, started at the equilibrium,
+    fails its increment test on round-off. Before the Aitken step and the round-off
+    acceptance, this run stopped at 0.0798. ~100 s."""
+    s = scene.load(SCENES / "paper.toml", ["network.elements_per_segment=8",
+                                           "output.xdmf=false", "load.levels=[0.12]",
+                                           "load.recovery=false"])
+    r = network_run.run(s, tmp_path, progress=lambda *a: None)
+    check(r)
+    assert r["error"] is None
+    assert r["states"][-1]["eps_r"] == pytest.approx(0.12)
+    assert not r["states"][-1]["flagged"]
