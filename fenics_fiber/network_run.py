@@ -25,6 +25,7 @@ from . import beam, compat, network
 from .continuation import Continuation, ContinuationError
 from .io import BeamXDMF, save_array, save_arrays, save_network, write_json
 from .network_mesh import ATTACHMENT_TAG, mesh_network
+from .scene import fingerprint
 
 REGION = 2.0     # L_f: radial size of the region of interest for excess_length_2Lf
 
@@ -232,13 +233,10 @@ def run(scene: dict, out: Path, comm=MPI.COMM_WORLD, progress=print,
     step_progress = step_progress or (lambda line: None)
     t_start = time.perf_counter()
     load = scene["load"]
-    # a rerun reuses a finished branch only if it was made by the same scene (levels and the
-    # study's seed list aside: they decide which branches exist, not what a branch computes)
-    scene_hash = hashlib.sha1(json.dumps(
-        {k: v for k, v in scene.items() if k not in ("load", "study")} | {"load": {
-            k: v for k, v in load.items() if k != "levels"}}, sort_keys=True).encode()
-        + (Path(scene["network"]["file"]).read_bytes() if scene["network"]["file"] else b"")
-    ).hexdigest()
+    # a rerun reuses a finished branch only if it was made by the same scene (and file)
+    scene_hash = fingerprint(scene) + (hashlib.sha1(
+        Path(scene["network"]["file"]).read_bytes()).hexdigest() if scene["network"]["file"]
+        else "")
     levels = sorted(set(load["levels"]))
     model = NetworkModel(scene, comm)
     save_network(model.net, out / "network.geom.json", scene["network"])

@@ -298,6 +298,19 @@ def _check_consistency(s: dict) -> None:
         raise SceneError("supports", "a straight beam free at both ends has no support")
 
 
+def fingerprint(scene: dict) -> str:
+    """What a run computes depends on: every setting that differs from its default, except
+    load.levels and the study table (they decide which branches and seeds exist, not what
+    one computes). A key added to the schema later, at its default, leaves it unchanged."""
+    import hashlib
+    import json
+    d = defaults()
+    kept = {sec: {k: v for k, v in vals.items() if v != d.get(sec, {}).get(k)
+                  and not (sec == "load" and k == "levels")}
+            for sec, vals in scene.items() if sec != "study"}
+    return hashlib.sha1(json.dumps(kept, sort_keys=True).encode()).hexdigest()
+
+
 def parse_override(text: str) -> tuple[str, Any]:
     """'section.key=value' with a TOML value; bare words become strings."""
     if "=" not in text:

@@ -24,6 +24,7 @@ from mpi4py import MPI
 from . import network_run
 from .io import results_document, write_json
 from .run_metrics import evaluate_run
+from .scene import fingerprint
 
 STUDY_FORMAT = "fenics_fiber.study/1"
 
@@ -40,8 +41,8 @@ def _finished(run_dir: Path, scene: dict) -> bool:
         doc = json.loads((run_dir / "results.json").read_text())
     except (OSError, ValueError):
         return False
-    same = ({k: v for k, v in doc["scene"].items() if k != "study"}
-            == {k: v for k, v in scene.items() if k != "study"})
+    same = (fingerprint(doc["scene"]) == fingerprint(scene)
+            and doc["scene"]["load"]["levels"] == scene["load"]["levels"])
     return same and doc.get("error") is None and (run_dir / "metrics.json").exists()
 
 

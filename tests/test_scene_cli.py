@@ -86,3 +86,18 @@ def test_scene_reference_lists_every_key():
 def test_scene_reference_doc_is_current():
     doc = (ROOT / "docs" / "scene-reference.md").read_text()
     assert scene.reference_text() in doc, "run tools/scene-doc.sh"
+
+
+def test_fingerprint_ignores_defaults_levels_and_the_study_table():
+    from fenics_fiber.scene import fingerprint
+    base = scene.load(SCENES / "paper.toml")
+    same = scene.load(SCENES / "paper.toml", ["load.levels=[0.3]", "study.seeds=[4]",
+                                              "network.file=''"])
+    assert fingerprint(same) == fingerprint(base)
+    older = {sec: dict(vals) for sec, vals in base.items()}
+    del older["network"]["file"]                  # a run made before the key existed
+    assert fingerprint(older) == fingerprint(base)
+    assert fingerprint(scene.load(SCENES / "paper.toml", ["material.EI=2e-4"])) \
+        != fingerprint(base)
+    assert fingerprint(scene.load(SCENES / "paper.toml", ["network.seed=2"])) \
+        != fingerprint(base)
