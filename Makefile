@@ -30,6 +30,7 @@ bench: setup
 	$(PY) benchmarks/network_generation.py --out out/bench
 	$(PY) benchmarks/inclusion_stiffness.py --out out/bench
 	$(PY) benchmarks/network_program.py --out out/bench
+	$(PY) benchmarks/accuracy_cost.py --out out/bench
 
 clean:
 	rm -rf out .pytest_cache

@@ -181,20 +181,25 @@ def pareto(rows, path):
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    fig, ax = plt.subplots(figsize=(6, 4.2))
+    fig, ax = plt.subplots(figsize=(6.5, 4.5))
+    seen = {}
     for r in rows:
-        if not np.isfinite(r["headline_relative_error"]):
+        e = r["headline_relative_error"]
+        if r["setting"] == REFERENCE or not np.isfinite(e):
             continue
-        e = max(r["headline_relative_error"], 1e-16)
-        ax.scatter(r["solve_s"], e, color="C3" if r["setting"].startswith("dynamic") else "C0")
-        ax.annotate(r["setting"], (r["solve_s"], e), fontsize=6, xytext=(3, 2),
+        other = r["setting"].startswith("domain")       # another network, not a refinement
+        colour = "C3" if r["setting"].startswith("dynamic") else "0.5" if other else "C0"
+        ax.scatter(r["solve_s"], e, color=colour, marker="s" if other else "o")
+        key = f"{e:.1e}"                                  # stagger labels of equal errors
+        k = seen[key] = seen.get(key, -1) + 1
+        ax.annotate(r["setting"], (r["solve_s"], e), fontsize=6, xytext=(4, 2 - 7 * k),
                     textcoords="offset points")
     ax.set_xscale("log")
     ax.set_yscale("log")
     ax.set_xlabel("solve time for 2 networks x 3 levels, s (serial)")
     ax.set_ylabel(f"headline error vs {REFERENCE} (relative, worst metric)")
-    ax.set_title("Accuracy vs cost (blue: static continuation, red: implicit dynamics)",
-                 fontsize=8)
+    ax.set_title("Accuracy vs cost (blue: static continuation, red: implicit dynamics, grey "
+                 "square: a larger domain, i.e. another network)", fontsize=7)
     fig.tight_layout()
     fig.savefig(path, dpi=150)
 
