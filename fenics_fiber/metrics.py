@@ -218,3 +218,9 @@ class FiberState:
         """Deformed chord vector and chord midpoint of every segment."""
         ends = geo.X[geo.seg_blocks] + self.w.reshape(-1, 3)[geo.seg_blocks, :2]
         return ends[:, 1] - ends[:, 0], ends.mean(axis=1)
+
+    def chord_angles(self, geo: FiberGeometry):
+        """(reference, deformed) chord angle of every segment, rad from +x in (-pi, pi]."""
+        ref = geo.X[geo.seg_blocks[:, 1]] - geo.X[geo.seg_blocks[:, 0]]
+        chord, _ = self.chords(geo)
+        return np.arctan2(ref[:, 1], ref[:, 0]), np.arctan2(chord[:, 1], chord[:, 0])

@@ -152,3 +152,12 @@ def test_sampling_reproduces_a_quadratic_field_on_p2_cells():
     assert geo.sample_displacement(w.ravel()) == pytest.approx(f(geo.sample_X), abs=1e-12)
     assert np.diff(np.sort(geo.sample_X[:, 0][geo.sample_X[:, 1] > 0.999])).max() <= 0.05 + 1e-9
     assert geo.sample_weight.sum() == pytest.approx(np.sqrt(2) + 1.0)
+    # chord angles: the reference ones, and after rotating node 3 to (1, 2) (second segment
+    # vertical)
+    moved = w.copy()
+    moved[:, :2] = 0.0
+    moved[3, :2] = [-1.0, 1.0]
+    st = m.FiberState(moved.ravel(), np.zeros(2), np.zeros(2), np.zeros(2))
+    ref, deformed = st.chord_angles(geo)
+    assert ref == pytest.approx([np.pi / 4, 0.0])
+    assert deformed == pytest.approx([np.pi / 4, np.pi / 2])
