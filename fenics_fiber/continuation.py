@@ -55,6 +55,7 @@ class BeamProblem(compat.nonlinear_problem_class()):
         self.anchor = None
         self.free_mask = None
         self.metric = None      # D as a vector (free dofs only)
+        self._diagonal = None   # work vector for mu D
 
     def F(self, x, b):
         t0 = time.perf_counter()
@@ -83,7 +84,12 @@ class BeamProblem(compat.nonlinear_problem_class()):
             A.setValues(dofs, dofs, S, addv=PETSc.InsertMode.ADD_VALUES)
             A.assemble()
         if self.mu:
-            A.setDiagonal(self.metric * self.mu, addv=PETSc.InsertMode.ADD_VALUES)
+            # one work vector: a temporary Vec per Jacobian (metric * mu) leaked ~1 vector of
+            # memory per Newton iteration in long dynamic runs
+            if self._diagonal is None:
+                self._diagonal = self.metric.duplicate()
+            self._diagonal.array[:] = self.mu * self.metric.array
+            A.setDiagonal(self._diagonal, addv=PETSc.InsertMode.ADD_VALUES)
             A.assemble()
         self.timing["jacobian"] += time.perf_counter() - t0
 
