@@ -85,8 +85,7 @@ def load(d: Path) -> dict:
         out["r"] = np.array(met["r"])
         c = out["cost"]
         c["solve_s"] += res["timing"]["total"]
-        c["peak_rss_mib"] = max(c["peak_rss_mib"], res["timing"].get("peak_rss_mib") or
-                                study["timing"]["peak_rss_mib"])
+        c["peak_rss_mib"] = max(c["peak_rss_mib"], res["timing"]["peak_rss_mib"])
         c["newton_iterations"] += res["solver"]["newton_iterations"]
         c["dofs"] = res["solver"]["dofs"]
         c["flagged_states"] += sum(bool(s["flagged"]) for s in res["states"])

@@ -103,11 +103,16 @@ def geometry_dofmap(mesh) -> np.ndarray:
     return np.asarray(dm)
 
 
+def cell_dofs(V) -> np.ndarray:
+    """(local cells, dofs per cell) dof (block) indices of V, in the element's local order."""
+    dm = V.dofmap.list
+    n = V.mesh.topology.index_map(V.mesh.topology.dim).size_local
+    return np.asarray(dm.array if LEGACY else dm).reshape(-1, V.dofmap.dof_layout.num_dofs)[:n]
+
+
 def dg0_cell_dofs(V0) -> np.ndarray:
     """For a DG0 space: the dof of each local cell."""
-    dm = V0.dofmap.list
-    return np.asarray(dm.array if LEGACY else dm).reshape(-1)[
-        :V0.mesh.topology.index_map(V0.mesh.topology.dim).size_local]
+    return cell_dofs(V0)[:, 0]
 
 
 def vertex_of_geometry_node(mesh) -> np.ndarray:

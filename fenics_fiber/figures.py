@@ -160,18 +160,16 @@ def _cells(geo: m.FiberGeometry, w: np.ndarray):
     return pts
 
 
-def _map(st: Study, seed_dir: Path, state_entry, values, colours_of, title, name, written,
-         extent=4.0, note=""):
-    geo = m.FiberGeometry.load(seed_dir / "fibers.npz")
-    state = m.FiberState.load(seed_dir / state_entry["state_file"])
+def _map(st: Study, geo: m.FiberGeometry, entry, state: m.FiberState, values, colours_of,
+         title, name, written, extent=4.0, note=""):
+    """Fibers near the inclusion in the state, each coloured by colours_of(its value)."""
     pts = _cells(geo, state.w)
     c = geo.center
     keep = (np.abs(pts - c) < extent + geo.radius + 1).all(axis=(1, 2))
     fig, ax = plt.subplots(figsize=(4.2, 4.2))
     colours = colours_of(values[geo.cell_segment])
     ax.add_collection(LineCollection(pts[keep], colors=colours[keep], linewidths=0.8))
-    eps = state_entry["eps_r"]
-    ax.add_patch(plt.Circle(c, geo.radius * (1 - eps), color="0.85", zorder=0))
+    ax.add_patch(plt.Circle(c, geo.radius * (1 - entry["eps_r"]), color="0.85", zorder=0))
     ax.add_patch(plt.Circle(c, geo.radius + 2.0, fill=False, ls="--", color="0.5", lw=0.6))
     lim = extent + geo.radius
     ax.set_xlim(c[0] - lim, c[0] + lim)
@@ -181,8 +179,8 @@ def _map(st: Study, seed_dir: Path, state_entry, values, colours_of, title, name
     st.save(fig, name, written)
 
 
-def _seed_states(seed_dir: Path):
-    return json.loads((seed_dir / "results.json").read_text())["states"]
+FORCE_COLOURS = np.array([(0.1, 0.35, 0.9, 1.0), (0.75, 0.75, 0.75, 1.0), (1.0, 0.55, 0.0, 1.0)])
+ZONE_COLOURS = np.array([(0.6, 0.6, 0.6, 1), (0.85, 0.1, 0.75, 1), (0.95, 0.75, 0.0, 1)])
 
 
 def _maps(st: Study, written):
@@ -190,7 +188,9 @@ def _maps(st: Study, written):
     if not seeds:
         return
     seed_dir = st.dir / f"seed_{seeds[0]}"
-    states = _seed_states(seed_dir)
+    states = json.loads((seed_dir / "results.json").read_text())["states"]
+    geo = m.FiberGeometry.load(seed_dir / "fibers.npz")
+    load = lambda entry: m.FiberState.load(seed_dir / entry["state_file"])  # noqa: E731
     top = max(st.eps)
     contracted = [s for s in states if s["phase"] == "contraction" and abs(s["eps_r"] - top)
                   < 1e-9]
@@ -201,52 +201,43 @@ def _maps(st: Study, written):
     recovered = {k: s for k, s in recovered.items() if abs(s["eps_r"]) < 1e-9}
     thr = st.doc["scene"]["metrics"]
 
-    def force_colours(state_entry):
-        N = m.FiberState.load(seed_dir / state_entry["state_file"]).N
-        t = m.force_threshold(N, thr["tension_threshold"], thr["force_floor"])
-        sign = np.where(N > t, 1, np.where(N < -t, -1, 0))
-        return sign, (lambda v: np.array([(1.0, 0.55, 0.0, 1.0) if x > 0 else
-                                          (0.1, 0.35, 0.9, 1.0) if x < 0 else
-                                          (0.75, 0.75, 0.75, 1.0) for x in v])), t
+    def force_map(entry, state, title, name):
+        """Tension orange, compression blue, below the stated threshold grey."""
+        t = m.force_threshold(state.N, thr["tension_threshold"], thr["force_floor"])
+        sign = np.where(state.N > t, 1, np.where(state.N < -t, -1, 0))
+        _map(st, geo, entry, state, sign, lambda v: FORCE_COLOURS[v + 1], title, name,
+             written, note=f"|N| threshold {t:.1e} EA")
     if contracted:
-        sign, colours, t = force_colours(contracted[-1])
-        _map(st, seed_dir, contracted[-1], sign, colours,
-             f"Fig. 4d: seed {seeds[0]} contracted by {top:.0%}: tension (orange), compression "
-             "(blue)", "fig4d_tension_map", written, note=f"|N| threshold {t:.1e} EA")
-        geo = m.FiberGeometry.load(seed_dir / "fibers.npz")
-        S_f = m.order_parameter(*m.FiberState.load(
-            seed_dir / contracted[-1]["state_file"]).chords(geo), geo.center)
+        entry = contracted[-1]
+        state = load(entry)
+        force_map(entry, state, f"Fig. 4d: seed {seeds[0]} contracted by {top:.0%}: tension "
+                  "(orange), compression (blue)", "fig4d_tension_map")
         edges = m.bin_edges(8.0)
-        S = m.binned_mean(S_f, geo.seg_r, edges)
+        S = m.binned_mean(m.order_parameter(*state.chords(geo), geo.center), geo.seg_r, edges)
         j = np.clip(np.digitize(geo.seg_r, edges) - 1, 0, len(S) - 1)
         zone = np.where(S[j] > 0.5, 2, np.where(S[j] > 0.15, 1, 0))
-        _map(st, seed_dir, contracted[-1], zone,
-             lambda v: np.array([[(0.6, 0.6, 0.6, 1), (0.85, 0.1, 0.75, 1), (0.95, 0.75, 0.0, 1)]
-                                 [x] for x in v]),
+        _map(st, geo, entry, state, zone, lambda v: ZONE_COLOURS[v],
              f"Fig. 4a-b: seed {seeds[0]} at {top:.0%}: aligned (S > 0.5, yellow), interface "
              "(magenta), random (S <= 0.15, grey)", "fig4ab_zones", written)
+    reds = plt.get_cmap("Reds")
     for lv_key in sorted({min(recovered), max(recovered)} if recovered else ()):
         rec = recovered[lv_key]
-        c_state = next((s for s in states if s["phase"] == "contraction"
+        c_entry = next((s for s in states if s["phase"] == "contraction"
                         and abs(s["eps_r"] - lv_key) < 1e-9), None)
-        if c_state is None:
+        if c_entry is None:
             continue
-        dxi = (m.FiberState.load(seed_dir / rec["state_file"]).xi
-               - m.FiberState.load(seed_dir / c_state["state_file"]).xi)
+        state = load(rec)
+        dxi = state.xi - load(c_entry).xi
         vmax = max(float(dxi.max()), ROUND_OFF)
-        reds = plt.get_cmap("Reds")
-        _map(st, seed_dir, rec, dxi,
+        _map(st, geo, rec, state, dxi,
              lambda v: np.where((v > ROUND_OFF)[:, None], reds(np.clip(v / vmax, 0.15, 1)),
                                 (0.85, 0.85, 0.85, 1.0)),
              f"Fig. 3f-g: seed {seeds[0]} recovered from {lv_key:.0%}: recovery defects "
              f"$\\Delta\\xi_f > 0$ in red", f"fig3fg_recovery_defects_{lv_key:.2f}", written,
              note=f"max $\\Delta\\xi_f$ = {dxi.max():.2e} $L_f$ (red scale to {vmax:.1e}; "
                   f"<= {ROUND_OFF:g} shown grey)")
-        sign, colours, t = force_colours(rec)
-        _map(st, seed_dir, rec, sign, colours,
-             f"Fig. 6e-f: seed {seeds[0]} recovered from {lv_key:.0%}: tension (orange), "
-             "compression (blue)", f"fig6ef_tension_map_{lv_key:.2f}", written,
-             note=f"|N| threshold {t:.1e} EA")
+        force_map(rec, state, f"Fig. 6e-f: seed {seeds[0]} recovered from {lv_key:.0%}: "
+                  "tension (orange), compression (blue)", f"fig6ef_tension_map_{lv_key:.2f}")
 
 
 def draw_all(study_dir: Path) -> list[Path]:

@@ -89,13 +89,11 @@ class NetworkModel:
         """Per-segment data: end-node dof blocks, reference midpoint radius, cell -> segment."""
         mesh, V = self.mesh, self.forms.V
         mesh.topology.create_connectivity(1, 0)
-        c2v = mesh.topology.connectivity(1, 0)
         n_cells = mesh.topology.index_map(1).size_local
-        vertex_block = {}
-        for c in range(n_cells):
-            dofs = V.dofmap.cell_dofs(c)
-            for j, v in enumerate(c2v.links(c)):
-                vertex_block[int(v)] = int(dofs[j])
+        c2v = np.asarray(mesh.topology.connectivity(1, 0).array).reshape(-1, 2)[:n_cells]
+        self.cell_blocks = compat.cell_dofs(V)       # vertex dofs first (basix ordering)
+        vertex_block = dict(zip(c2v.ravel().tolist(),
+                                self.cell_blocks[:, :2].ravel().tolist()))
         vx = compat.vertex_coordinates_by_vertex(mesh)
         index = {tuple(x): v for v, x in enumerate(vx)}
         self.node_block = np.array([vertex_block[index[tuple(x)]] for x in self.net.nodes])
@@ -113,7 +111,6 @@ class NetworkModel:
                                          * self.forms.dx)
         self._force_form = compat.form(self.forms.axial_force * v0 * self.forms.dx)
         self._energy_form = compat.form(self.forms.energy_density * v0 * self.forms.dx)
-        self.cell_blocks = np.array([V.dofmap.cell_dofs(c) for c in range(n_cells)])
         self.seg_length = self.net.lengths()
         self.X = X
 
@@ -163,11 +160,12 @@ class NetworkModel:
         """Each cell carries its segment's excess length (XDMF cell data)."""
         return self.excess_lengths()[self.cell_segment]
 
-    def observables(self) -> dict:
-        u = self.forms.w.x.array.reshape(-1, 3)[:, :2]
-        xi = self.excess_lengths()
+    def observables(self, fibers: dict | None = None) -> dict:
+        """Scene observables of the current state; `fibers` = its fiber_state(), if at hand."""
+        fibers = fibers or self.fiber_state()
+        u = fibers["w"].reshape(-1, 3)[:, :2]
+        xi, N = fibers["xi"], fibers["N"]
         region = (self.seg_r >= 0) & (self.seg_r < REGION)
-        N = self.axial_forces()
         m = self.scene["metrics"]
         threshold = max(m["tension_threshold"] * np.abs(N).max(), m["force_floor"])
         L_t = self.seg_length[region].sum()
@@ -251,11 +249,12 @@ def run(scene: dict, out: Path, comm=MPI.COMM_WORLD, progress=print,
         state.extra.update({"phase": ctx["phase"], "eps_r": state.load, "level": ctx["level"],
                             "flagged": not state.stable if state.stable is not None
                             else not state.certified})
-        state.extra.update(model.observables())
+        fibers = model.fiber_state()
+        state.extra.update(model.observables(fibers))
         tag = (f"t_{state.extra['time']:.4f}" if "time" in state.extra
                else f"eps_{state.load:.6f}")
         state.extra["state_file"] = f"states/{ctx['name']}/{tag}.npz"
-        save_arrays(out / state.extra["state_file"], **model.fiber_state())
+        save_arrays(out / state.extra["state_file"], **fibers)
         if ctx["xdmf"] is not None:
             ctx["xdmf"].write(state.load)
         step_progress(f"    {ctx['phase']} (level {ctx['level']}) eps_r = {state.load:.4f}: "

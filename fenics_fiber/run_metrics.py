@@ -58,23 +58,27 @@ class RunMetrics:
         S_f = m.order_parameter(chord, mid, g.center)
         S = m.binned_mean(S_f, g.seg_r, self.edges)
         dS = m.gradient_magnitude(S, m.DR, g.fiber_length)
-        thr = m.force_threshold(st.N, *self.threshold)
         u_near = self._u_near(st)
         rho = self._density(u_near)
         return {
             "S": S, "dSdr": dS,
             "dSdr_r": {h: m.region_mean(dS, self.r, h) for h in REGIONS},
-            "tension_fraction": {h: m.tension_fraction(st.N, g.seg_length, self.region[h], thr)
-                                 for h in REGIONS},
-            "compression_fraction": {h: m.tension_fraction(-st.N, g.seg_length,
-                                                           self.region[h], thr)
-                                     for h in REGIONS},
-            "force_threshold": thr,
+            **self.force_fractions(st, REGIONS),
             "rho": {h: rho[h] / self._rho_ref[h] for h in REGIONS},
             "W": {h: float(st.energy[self.region[h]].sum()) for h in REGIONS},
             "energy_total": float(st.energy.sum()),
             "max_displacement": float(np.abs(u_near).max()),
         }
+
+    def force_fractions(self, st: m.FiberState, regions) -> dict:
+        """Tension and compression fractions per region, with the stated force threshold."""
+        thr = m.force_threshold(st.N, *self.threshold)
+        L = self.geo.seg_length
+        return {"tension_fraction": {h: m.tension_fraction(st.N, L, self.region[h], thr)
+                                     for h in regions},
+                "compression_fraction": {h: m.tension_fraction(-st.N, L, self.region[h], thr)
+                                         for h in regions},
+                "force_threshold": thr}
 
     def defects(self, xi: np.ndarray) -> dict:
         """Areal density profile of per-fiber defects xi and its region sums and means."""
@@ -127,17 +131,13 @@ class RunMetrics:
             return row
         for s in recovery:
             st = self._state(s)
-            d = self.defects(st.xi - c_state.xi)
-            thr = m.force_threshold(st.N, *self.threshold)
+            f = self.force_fractions(st, (2.0,))
             row["recovery_path"].append({
                 "eps_r": s["eps_r"], "flagged": s["flagged"],
-                "dpsi_r": d["region_mean"][2.0],
-                "tension_fraction": m.tension_fraction(st.N, self.geo.seg_length,
-                                                       self.region[2.0], thr),
-                "compression_fraction": m.tension_fraction(-st.N, self.geo.seg_length,
-                                                           self.region[2.0], thr)})
-        r_entry = recovery[-1]
-        r_state = self._state(r_entry)
+                "dpsi_r": self.defects(st.xi - c_state.xi)["region_mean"][2.0],
+                "tension_fraction": f["tension_fraction"][2.0],
+                "compression_fraction": f["compression_fraction"][2.0]})
+        r_entry, r_state = recovery[-1], st                  # the last state of the path
         u_perm = self._u_near(r_state)
         row["recovered"] = self.describe(r_state) | {
             "dpsi": self.defects(r_state.xi - c_state.xi),

@@ -7,6 +7,8 @@ the key and what is allowed. Lengths are in units of the beam length L (single b
 from __future__ import annotations
 
 import copy
+import hashlib
+import json
 import math
 import tomllib
 from dataclasses import dataclass
@@ -302,8 +304,6 @@ def fingerprint(scene: dict) -> str:
     """What a run computes depends on: every setting that differs from its default, except
     load.levels and the study table (they decide which branches and seeds exist, not what
     one computes). A key added to the schema later, at its default, leaves it unchanged."""
-    import hashlib
-    import json
     d = defaults()
     kept = {sec: {k: v for k, v in vals.items() if v != d.get(sec, {}).get(k)
                   and not (sec == "load" and k == "levels")}
