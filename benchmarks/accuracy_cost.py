@@ -17,7 +17,9 @@ from pathlib import Path
 
 import numpy as np
 
+from fenics_fiber.files import read_json
 from fenics_fiber.io import lookup
+from fenics_fiber.study_files import read_study
 
 ROOT = Path(__file__).resolve().parent.parent
 SEEDS = [1, 2]
@@ -74,13 +76,13 @@ def load(d: Path) -> dict:
     """Per seed: level rows of metrics.json and the cost from results.json."""
     out = {"seeds": {}, "cost": {"solve_s": 0.0, "newton_iterations": 0, "dofs": None,
                                  "flagged_states": 0}}
-    study = json.loads((d / "study.json").read_text())
+    study = read_study(d)
     out["cost"]["peak_rss_mib"] = 0.0
     out["complete"] = study["completed_seeds"] == SEEDS and all(
         v["status"] == "complete" for v in study["seeds"].values())
     for seed in study["completed_seeds"]:
-        res = json.loads((d / f"seed_{seed}" / "results.json").read_text())
-        met = json.loads((d / f"seed_{seed}" / "metrics.json").read_text())
+        res = read_json(d / f"seed_{seed}" / "results.json", "results")
+        met = read_json(d / f"seed_{seed}" / "metrics.json", "metrics")
         out["seeds"][seed] = {round(r["level"], 6): r for r in met["levels"]}
         out["r"] = np.array(met["r"])
         c = out["cost"]

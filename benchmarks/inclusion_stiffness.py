@@ -11,6 +11,8 @@ from pathlib import Path
 
 import numpy as np
 
+from fenics_fiber.files import load_arrays
+
 ROOT = Path(__file__).resolve().parent.parent
 
 
@@ -21,9 +23,8 @@ def contract(sets, out):
     t0 = time.perf_counter()
     r = network_run.run(s, out, progress=lambda *a: None)
     wall = time.perf_counter() - t0
-    level = s["load"]["levels"][0]
-    x = np.load(out / "checkpoints" / f"contraction_{level:.4f}.npy")
     last = [st for st in r["states"] if st["phase"] == "contraction"][-1]
+    x = load_arrays(out / last["state_file"], last["state_sha256"], "state")["w"]
     return x, last, wall, r["solver"]["newton_iterations"]
 
 

@@ -11,8 +11,11 @@ import time
 from pathlib import Path
 
 from . import __version__
+from .branch_store import RunConflict
+from .files import DamagedFile
 from .network import NetworkError
 from .scene import SceneError
+from .study_files import StudyError
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -45,13 +48,34 @@ def _parser() -> argparse.ArgumentParser:
     return p
 
 
+class OutputError(RuntimeError):
+    """The output directory cannot be used; str() is one line naming it."""
+
+
+def output_dir(out: str) -> Path:
+    """--out as a writable directory (made if missing), or OutputError naming it."""
+    path = Path(out)
+    if path.exists() and not path.is_dir():
+        raise OutputError(f"--out {out}: exists and is not a directory")
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+        probe = path / ".fenics_fiber_write_test"
+        probe.write_bytes(b"")
+        probe.unlink()
+    except OSError as err:
+        raise OutputError(f"--out {out}: cannot write there ({err.strerror})") from None
+    return path
+
+
 def run_command(scene_path: str, overrides: list[str], out: str) -> int:
+    from . import budget
     from . import scene as scene_mod
     resolved = scene_mod.load(scene_path, overrides)   # bad input fails before MPI starts
+    out_dir = output_dir(out)
+    budget.check(resolved, out_dir)
     _quiet()
-    from .io import results_document, write_json
-    out_dir = Path(out)
-    out_dir.mkdir(parents=True, exist_ok=True)
+    from .io import results_document
+    from .files import write_json
     t0 = time.perf_counter()
     if resolved["geometry"]["type"] == "network":
         from . import network_run
@@ -81,9 +105,9 @@ def network_command(scene_path: str, overrides: list[str], out: str, mesh: bool)
         raise SceneError("geometry.type", "the network command needs geometry.type = 'network'",
                          resolved["geometry"]["type"])
     from . import network, plots
-    from .io import save_network, write_json
-    out_dir = Path(out)
-    out_dir.mkdir(parents=True, exist_ok=True)
+    from .files import write_json
+    from .io import save_network
+    out_dir = output_dir(out)
     p = resolved["network"]
     timing = {}
     t0 = time.perf_counter()
@@ -115,9 +139,28 @@ def study_command(scene_path: str, overrides: list[str], out: str,
     if resolved["geometry"]["type"] != "network":
         raise SceneError("geometry.type", "the study command needs geometry.type = 'network'",
                          resolved["geometry"]["type"])
-    _quiet()
     from mpi4py import MPI
+    from . import budget
     from .study import run_study
+    from .study_files import check_study_dir
+    comm, seeds = MPI.COMM_WORLD, resolved["study"]["seeds"]
+    problem = None
+    if comm.rank == 0:             # one rank checks, every rank stops on what it found
+        try:
+            out_dir = output_dir(out)
+            if metrics_only:
+                check_study_dir(out_dir, seeds)
+            else:
+                budget.check(resolved, out_dir, runs=len(seeds),
+                             parallel=min(comm.size, len(seeds)))
+        except (OutputError, SceneError, StudyError) as err:
+            problem = str(err)
+    problem = comm.bcast(problem, root=0)
+    if problem is not None:
+        if comm.rank == 0:
+            raise StudyError(problem)
+        return 2
+    _quiet()
     doc = run_study(resolved, scene_path, overrides, Path(out),
                     progress=lambda line: print(line, flush=True), metrics_only=metrics_only)
     if MPI.COMM_WORLD.rank != 0:
@@ -160,9 +203,23 @@ def main(argv: list[str] | None = None) -> int:
         if args.command == "figures":
             return figures_command(args.study_dir)
         return run_command(args.scene, args.set, args.out)
-    except (SceneError, NetworkError) as err:
-        print(f"fenics-fiber: error: {err}", file=sys.stderr)
-        return 2
+    except (SceneError, NetworkError, OutputError, RunConflict, DamagedFile,
+            StudyError) as err:
+        return _error(str(err))
+    except OSError as err:                 # a full disk, a directory that went away, ...
+        where = f"{err.filename}: " if err.filename else ""
+        return _error(f"{where}{err.strerror or err}")
+    except MemoryError:
+        return _error("out of memory (the run is larger than this machine; see README, "
+                      "known limits)")
+    except KeyboardInterrupt:
+        print("fenics-fiber: interrupted; rerun the same command to resume", file=sys.stderr)
+        return 130
+
+
+def _error(message: str) -> int:
+    print(f"fenics-fiber: error: {message}", file=sys.stderr)
+    return 2
 
 
 if __name__ == "__main__":

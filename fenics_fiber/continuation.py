@@ -13,6 +13,7 @@ eigenvalue) and the unstable state is left along the critical eigenvector (branc
 """
 from __future__ import annotations
 
+import copy
 import math
 import time
 from dataclasses import dataclass, field
@@ -118,6 +119,13 @@ class State:
         d.update(self.extra)
         return d
 
+    @classmethod
+    def from_dict(cls, d: dict) -> "State":
+        """The State of a to_dict() record (fields by name, the rest as extra)."""
+        names = set(cls.__dataclass_fields__) - {"extra"}
+        return cls(**{k: d[k] for k in names if k in d},
+                   extra={k: v for k, v in d.items() if k not in names})
+
 
 @dataclass
 class Stats:
@@ -137,6 +145,42 @@ class Stats:
     def summary(self, dofs: int) -> dict:
         """The results document's `solver` entry."""
         return dict(self.__dict__) | {"dofs": dofs}
+
+    def snapshot(self) -> "Stats":
+        return Stats(**copy.deepcopy(self.__dict__))
+
+    def since(self, earlier: "Stats") -> "Stats":
+        """What was counted after `earlier` (a snapshot of these stats)."""
+        return Stats(**{k: _difference(v, getattr(earlier, k))
+                        for k, v in self.__dict__.items()})
+
+    def to_dict(self) -> dict:
+        return copy.deepcopy(self.__dict__)
+
+    @classmethod
+    def total(cls, parts: list[dict]) -> "Stats":
+        """The sum of Stats.to_dict() records (counts added, lists joined, timing added)."""
+        out = cls()
+        for part in parts:
+            for k, v in part.items():
+                setattr(out, k, _sum(getattr(out, k), v))
+        return out
+
+
+def _difference(now, before):
+    if isinstance(now, dict):
+        return {k: now[k] - before.get(k, 0.0) for k in now}
+    if isinstance(now, list):
+        return copy.deepcopy(now[len(before):])
+    return now - before
+
+
+def _sum(a, b):
+    if isinstance(a, dict):
+        return {k: a.get(k, 0.0) + b.get(k, 0.0) for k in a.keys() | b.keys()}
+    if isinstance(a, list):
+        return a + copy.deepcopy(b)
+    return a + b
 
 
 class Continuation:
@@ -179,11 +223,13 @@ class Continuation:
         self.lam = 0.0
         self.serial = comm.size == 1
 
-    def begin(self, x: np.ndarray, lam: float):
-        """Start a new path (a branch) from state x at load lam; states are collected anew."""
+    def begin(self, x: np.ndarray, lam: float, last: State | None = None):
+        """Start a new path (a branch) from state x at load lam; states are collected anew.
+        `last`: the already certified state at x (a resumed path), so it is not certified
+        again and the path goes on exactly as if it had never stopped."""
         self.x.array[:] = x
         self.lam = lam
-        self.states = []
+        self.states = [] if last is None else [last]
 
     # -- single solves -------------------------------------------------------------------
     def solve_at(self, lam: float) -> tuple[bool, int]:

@@ -8,7 +8,6 @@ states failed their certificate. Fiber maps use the lowest completed seed.
 """
 from __future__ import annotations
 
-import json
 import textwrap
 from pathlib import Path
 
@@ -20,7 +19,9 @@ import numpy as np  # noqa: E402
 from matplotlib.collections import LineCollection  # noqa: E402
 
 from . import metrics as m  # noqa: E402
+from .files import DamagedFile, load_arrays, read_json  # noqa: E402
 from .io import lookup  # noqa: E402
+from .study_files import read_study  # noqa: E402
 
 ROUND_OFF = 1e-9        # L_f: per-fiber defects below this are drawn as none (round-off)
 H = ("2.0", "1.0", "0.5")
@@ -33,7 +34,7 @@ def _arr(x):
 class Study:
     def __init__(self, study_dir: Path):
         self.dir = Path(study_dir)
-        self.doc = json.loads((self.dir / "study.json").read_text())
+        self.doc = read_study(self.dir)
         self.r = _arr(self.doc["r"])
         self.levels = self.doc["levels"]
         self.eps = np.array([lv["level"] for lv in self.levels])
@@ -185,12 +186,20 @@ ZONE_COLOURS = np.array([(0.6, 0.6, 0.6, 1), (0.85, 0.1, 0.75, 1), (0.95, 0.75, 
 
 def _maps(st: Study, written):
     seeds = st.doc["completed_seeds"]
-    if not seeds:
-        return
     seed_dir = st.dir / f"seed_{seeds[0]}"
-    states = json.loads((seed_dir / "results.json").read_text())["states"]
-    geo = m.FiberGeometry.load(seed_dir / "fibers.npz")
-    load = lambda entry: m.FiberState.load(seed_dir / entry["state_file"])  # noqa: E731
+    doc = read_json(seed_dir / "results.json", "results")
+    if "files" not in doc:
+        raise DamagedFile(seed_dir / "results.json", "not the results of a network run")
+    states = doc["states"]
+    geo = m.FiberGeometry.from_arrays(load_arrays(seed_dir / "fibers.npz",
+                                                  doc["files"].get("fibers.npz"),
+                                                  "fiber geometry"))
+
+    def load(entry):
+        return m.FiberState.from_arrays(load_arrays(seed_dir / entry["state_file"],
+                                                    entry.get("state_sha256"), "state"))
+    for entry in states:                 # refuse a damaged seed before anything is drawn
+        load(entry)
     top = max(st.eps)
     contracted = [s for s in states if s["phase"] == "contraction" and abs(s["eps_r"] - top)
                   < 1e-9]
@@ -243,6 +252,7 @@ def _maps(st: Study, written):
 def draw_all(study_dir: Path) -> list[Path]:
     st = Study(study_dir)
     w: list[Path] = []
+    _maps(st, w)              # first: it verifies the seed's files before anything is drawn
     ref_S = _arr(st.doc["reference"]["S"]["mean"]) if st.doc.get("reference") else None
     _profiles(st, "contracted.psi1.profile", "$\\psi_1$", "Fig. 2c: contraction defects",
               "fig2c_psi1", w)
@@ -287,7 +297,6 @@ def draw_all(study_dir: Path) -> list[Path]:
     _versus(st, None, "contracted.k_normalised.2.0", "$\\epsilon_r$", "$k/k_{max}$ (contracted)",
             "Fig. S1d: stiffness during contraction", "figS1d_k", w)
     _size_effect(st, w)
-    _maps(st, w)
     return w
 
 

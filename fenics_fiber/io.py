@@ -2,7 +2,6 @@
 from __future__ import annotations
 
 import json
-import math
 from pathlib import Path
 
 import dolfinx.fem
@@ -11,6 +10,7 @@ import numpy as np
 import ufl
 
 from . import compat
+from .files import write_json
 
 
 class BeamXDMF:
@@ -57,21 +57,6 @@ class BeamXDMF:
         self.file.close()
 
 
-def _clean(obj):
-    """JSON-safe: numpy scalars to Python, non-finite floats to None."""
-    if isinstance(obj, dict):
-        return {str(k): _clean(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_clean(v) for v in obj]
-    if isinstance(obj, np.ndarray):
-        return _clean(obj.tolist())
-    if isinstance(obj, np.generic):
-        obj = obj.item()
-    if isinstance(obj, float) and not math.isfinite(obj):
-        return None
-    return obj
-
-
 def results_document(scene: dict, scene_file: str, overrides: list, result: dict,
                      wall: float) -> dict:
     """results.json: provenance (scene as resolved, versions) + a run's result."""
@@ -101,14 +86,6 @@ def lookup(doc, path: str):
     return node
 
 
-def write_json(path: Path, data: dict):
-    """Write atomically: a crash never leaves a half-written results file."""
-    path = Path(path)
-    tmp = path.with_suffix(path.suffix + ".tmp")
-    tmp.write_text(json.dumps(_clean(data), indent=1))
-    tmp.replace(path)
-
-
 NETWORK_FORMAT = "fenics_fiber.network/1"
 
 
@@ -126,15 +103,66 @@ def save_network(net, path: Path, scene: dict | None = None):
 
 
 def load_network(path: Path):
-    from .network import Network
-    doc = json.loads(Path(path).read_text())
-    if doc.get("format") != NETWORK_FORMAT:
-        raise ValueError(f"{path}: not a {NETWORK_FORMAT} file")
-    return Network(np.array(doc["nodes"], dtype=float).reshape(-1, 2),
-                   np.array(doc["segments"], dtype=np.int64).reshape(-1, 2),
-                   attachment=np.array(doc["attachment"], dtype=np.int64),
-                   domain_size=doc["domain_size"], center=tuple(doc["inclusion"]["center"]),
-                   radius=doc["inclusion"]["radius"], report=doc.get("report", {}))
+    """A network.geom.json (format NETWORK_FORMAT), checked entry by entry: every defect is a
+    NetworkError naming network.file, the count and the first offending entry."""
+    from .network import Network, NetworkError
+
+    def bad(what):
+        return NetworkError("network.file", f"{path}: {what}")
+    try:
+        doc = json.loads(Path(path).read_bytes().decode("utf-8"))
+    except (OSError, UnicodeDecodeError, ValueError) as err:
+        raise bad(f"not a readable JSON file ({err.__class__.__name__})") from None
+    if not isinstance(doc, dict) or doc.get("format") != NETWORK_FORMAT:
+        raise bad(f"not a {NETWORK_FORMAT} file (a JSON object with \"format\": "
+                  f"\"{NETWORK_FORMAT}\")")
+    for key in ("nodes", "segments", "domain_size"):
+        if key not in doc:
+            raise bad(f"has no '{key}'")
+    nodes = _table(doc["nodes"], float, "nodes", bad)
+    segments = _table(doc["segments"], int, "segments", bad)
+    attachment = np.asarray(doc.get("attachment", []))
+    n = len(nodes)
+    if not np.isfinite(nodes).all():
+        i = int(np.flatnonzero(~np.isfinite(nodes).all(axis=1))[0])
+        raise bad(f"{int((~np.isfinite(nodes).all(axis=1)).sum())} node(s) with a non-finite "
+                  f"coordinate, first nodes[{i}]")
+    for name, idx in (("segments", segments.ravel()), ("attachment", attachment.ravel())):
+        if idx.size and (idx.dtype.kind not in "iu" or idx.min() < 0 or idx.max() >= n):
+            raise bad(f"{name} must hold node indices 0..{n - 1} (got {idx.tolist()[:3]}...)")
+    loops = np.flatnonzero(segments[:, 0] == segments[:, 1]) if len(segments) else []
+    if len(loops):
+        raise bad(f"{len(loops)} self-loop segment(s), first segments[{loops[0]}]")
+    size = doc["domain_size"]
+    if not isinstance(size, (int, float)) or not (0 < size <= 1e4):
+        raise bad(f"domain_size must be a number in (0, 1e4] (got {size!r})")
+    inc = doc.get("inclusion") or {"center": [0.0, 0.0], "radius": 1.0}
+    try:
+        center = tuple(float(c) for c in inc["center"])
+        radius = float(inc["radius"])
+    except (KeyError, TypeError, ValueError):
+        raise bad("inclusion must be {\"center\": [x, y], \"radius\": R}") from None
+    return Network(nodes, segments.astype(np.int64), attachment=attachment.astype(np.int64),
+                   domain_size=float(size), center=center, radius=radius,
+                   report=doc.get("report", {}))
+
+
+def _table(value, kind, name, bad) -> np.ndarray:
+    """value as an (n, 2) array of kind, or bad(...) naming the entry."""
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise bad(f"'{name}' must be a list of pairs of numbers") from None
+    if arr.size == 0:
+        return arr.reshape(0, 2).astype(kind)
+    if arr.ndim != 2 or arr.shape[1] != 2:
+        raise bad(f"'{name}' must be a list of pairs (2-D), got shape {list(arr.shape)}")
+    if kind is int:
+        frac = np.flatnonzero(np.isfinite(arr).all(axis=1) & (arr != np.round(arr)).any(axis=1))
+        if len(frac) or not np.isfinite(arr).all():
+            raise bad(f"'{name}' entries must be integers, first bad {name}[{frac[0] if len(frac) else 0}]")
+        return arr.astype(np.int64)
+    return arr
 
 
 def read_xdmf(path: Path) -> dict:
@@ -158,20 +186,3 @@ def read_xdmf(path: Path) -> dict:
                 items.append((t, h5[item][:]))
             out["series"][grid.get("Name")] = items
     return out
-
-
-def save_array(path: Path, array: np.ndarray):
-    """np.save, atomically: a killed run leaves the old file or the new one, never half."""
-    path = Path(path)
-    tmp = path.with_name(path.name + ".tmp.npy")
-    np.save(tmp, array)
-    tmp.replace(path)
-
-
-def save_arrays(path: Path, **arrays):
-    """np.savez of named arrays, atomically (see save_array)."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp.npz")
-    np.savez(tmp, **arrays)
-    tmp.replace(path)

@@ -9,7 +9,6 @@ at r_j = (j + 1/2) dr; a region of size h is the annulus 0 <= r < h.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 from scipy.interpolate import griddata
@@ -164,9 +163,8 @@ class FiberGeometry:
     fiber_length: float
 
     @classmethod
-    def load(cls, path: Path) -> "FiberGeometry":
-        with np.load(path) as f:
-            d = {k: f[k] for k in f.files}
+    def from_arrays(cls, d: dict) -> "FiberGeometry":
+        """From the arrays of a fibers.npz (fenics_fiber.files.load_arrays)."""
         return cls(**{k: (float(v) if v.ndim == 0 else v) for k, v in d.items()})
 
     def __post_init__(self):
@@ -210,9 +208,9 @@ class FiberState:
     energy: np.ndarray
 
     @classmethod
-    def load(cls, path: Path) -> "FiberState":
-        with np.load(path) as f:
-            return cls(f["w"], f["xi"], f["N"], f["energy"])
+    def from_arrays(cls, d: dict) -> "FiberState":
+        """From the arrays of a saved state (fenics_fiber.files.load_arrays)."""
+        return cls(d["w"], d["xi"], d["N"], d["energy"])
 
     def chords(self, geo: FiberGeometry):
         """Deformed chord vector and chord midpoint of every segment."""

@@ -280,7 +280,7 @@ def statistics_connectivity(net: Network) -> float:
 
 def _generate_once(p: dict, generation_density: float) -> Network:
     rng = np.random.default_rng(p["seed"])
-    L = p["fiber_length"]
+    L = 1.0                 # L_f, the length unit of every network length
     size = p["domain_size"]
     half_gen = 0.5 * size / (1.0 - 2.0 * p["crop"])
     n = int(round(generation_density * (2 * half_gen) ** 2 / L**2))
@@ -309,7 +309,9 @@ def _generate_once(p: dict, generation_density: float) -> Network:
     if not kept.any() or half_gen * scale < 0.5 * size / (1.0 - p["crop"]):
         raise NetworkError("network.density", "the links are so long that scaling the mean "
                            "segment length to L_f shrinks the network below the domain plus "
-                           "half the crop margin; choose a higher density")
+                           "half the crop margin; choose a higher density (or, if "
+                           "network.anneal_temperature or anneal_sweeps were changed, "
+                           "settings that anneal the links toward L_f)")
     X *= scale
     X, E, merged = _contract_short(X, E, p["min_segment"] * L)
     generated_segments = len(E)
@@ -331,7 +333,7 @@ def scene_network(scene: dict) -> Network:
         net = load_network(p["file"])
     else:
         net = generate(p)
-    return cut_inclusion(net, inc["diameter"], p["min_segment"] * p["fiber_length"])
+    return cut_inclusion(net, inc["diameter"], p["min_segment"])
 
 
 def cut_inclusion(net: Network, diameter: float, min_segment: float,

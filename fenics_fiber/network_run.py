@@ -2,16 +2,14 @@
 
 Rigid-inclusion limit: the attachment nodes follow u = -eps_r (X - c), theta = 0 (engineering
 radial strain eps_r); the outer boundary is free. The load parameter of the continuation is
-eps_r itself. One contraction path runs through all levels (a state is recorded at least every
-`load.record_every`), its state at each level is checkpointed (memory and DIR/checkpoints/),
-and every recovery branches from that checkpoint back to eps_r = 0. A branch that cannot pass
-a load level stops with its error and keeps its converged states; the other branches still
-run. Rerunning into the same DIR skips finished branches (DIR/branches/*.json).
+eps_r itself. One contraction path runs through all levels, through load marks every
+`load.record_every` and at every level; every recovery starts from the contraction's saved
+state at its level and runs back to eps_r = 0. A branch that cannot pass a load stops with
+its error and keeps its converged states; the other branches still run. Rerunning into the
+same DIR reuses, resumes or extends what is there and verified (fenics_fiber.branch_store).
 """
 from __future__ import annotations
 
-import hashlib
-import json
 import time
 from pathlib import Path
 
@@ -22,10 +20,12 @@ import ufl
 from mpi4py import MPI
 
 from . import beam, compat, network
-from .continuation import Continuation, ContinuationError
-from .io import BeamXDMF, save_array, save_arrays, save_network, write_json
+from .branch_store import MARK_TOL, BranchStore, content_hash
+from .continuation import Continuation, ContinuationError, State, Stats
+from .files import save_arrays
+from .io import BeamXDMF, save_network
 from .network_mesh import ATTACHMENT_TAG, mesh_network
-from .scene import fingerprint
+from .scene import LEVEL_DECIMALS, run_identity
 
 REGION = 2.0     # L_f: radial size of the region of interest for excess_length_2Lf
 
@@ -147,14 +147,15 @@ class NetworkModel:
         return {"w": self.forms.w.x.array.copy(), "xi": self.excess_lengths(),
                 "N": self.axial_forces(), "energy": self._per_segment(self._energy_form)}
 
-    def save_fibers(self, path: Path):
-        """The reference data the metrics need (fenics_fiber.metrics.FiberGeometry)."""
-        save_arrays(path, X=self.X, cell_blocks=self.cell_blocks,
+    def save_fibers(self, path: Path) -> str:
+        """The reference data the metrics need (fenics_fiber.metrics.FiberGeometry); returns
+        the file's SHA-256."""
+        return save_arrays(path, X=self.X, cell_blocks=self.cell_blocks,
                     cell_segment=self.cell_segment, seg_blocks=self.seg_blocks,
                     seg_length=self.seg_length, center=self.c,
                     radius=np.float64(self.net.radius),
                     domain_size=np.float64(self.net.domain_size),
-                    fiber_length=np.float64(self.scene["network"]["fiber_length"]))
+                    fiber_length=np.float64(1.0))
 
     def cell_excess_lengths(self) -> np.ndarray:
         """Each cell carries its segment's excess length (XDMF cell data)."""
@@ -223,255 +224,313 @@ def _marks(start: float, end: float, every: float, levels=()) -> list[float]:
     return sorted(pts, reverse=end < start)
 
 
+class StateRecorder:
+    """The on_accept callback of a network run: each accepted state gets its phase, level,
+    flag and observables, its fiber state saved (DIR/states/BRANCH/<index>.npz), an XDMF step
+    and a progress line."""
+
+    def __init__(self, model: NetworkModel, store: BranchStore, step_progress):
+        self.model, self.store, self.step_progress = model, store, step_progress
+        self.name, self.phase, self.level, self.xdmf, self.index = None, None, None, None, 0
+
+    def start(self, name: str, phase: str, level: float | None, first_index: int = 0,
+              xdmf: BeamXDMF | None = None):
+        self.name, self.phase, self.level = name, phase, level
+        self.index, self.xdmf = first_index, xdmf
+
+    def __call__(self, state):
+        state.extra.update({"phase": self.phase, "eps_r": state.load, "level": self.level,
+                            "flagged": not state.stable if state.stable is not None
+                            else not state.certified})
+        fibers = self.model.fiber_state()
+        state.extra.update(self.model.observables(fibers))
+        state.extra.update(self.store.save_state(self.name, self.index, fibers))
+        self.index += 1
+        if self.xdmf is not None:
+            self.xdmf.write(state.load)
+        self.step_progress(f"    {self.phase} (level {self.level}) eps_r = {state.load:.4f}: "
+                           f"{state.iterations} Newton iterations, "
+                           f"{'FLAGGED' if state.extra['flagged'] else 'certified'}")
+
+
+def _path_summary(states: list) -> dict:
+    return {"min_eigenvalue": min((s["min_eigenvalue"] for s in states
+                                   if s["min_eigenvalue"] is not None), default=None),
+            "max_negative_eigenvalues": max((s["negative_eigenvalues"] or 0 for s in states),
+                                            default=0)}
+
+
+class NetworkProgram:
+    """Contraction through all levels, then recovery from each, into one run directory."""
+
+    def __init__(self, scene: dict, out: Path, comm=MPI.COMM_WORLD, progress=print,
+                 step_progress=None):
+        self.scene, self.out, self.progress = scene, Path(out), progress
+        self.t_start = time.perf_counter()
+        self.levels = sorted(scene["load"]["levels"])
+        self.store = BranchStore(self.out, run_identity(scene), scene, progress)
+        self.store.claim()
+        self.model = NetworkModel(scene, comm)
+        save_network(self.model.net, self.out / "network.geom.json", scene["network"])
+        if scene["output"]["xdmf"]:
+            (self.out / "xdmf").mkdir(exist_ok=True)
+        self.files = {"fibers.npz": self.model.save_fibers(self.out / "fibers.npz")}
+        self.recorder = StateRecorder(self.model, self.store,
+                                      step_progress or (lambda line: None))
+        t0 = time.perf_counter()
+        self.cont = Continuation(self.model.forms, self.model.bcs, self.model.set_load, None,
+                                 scene["solver"], comm, on_accept=self.recorder,
+                                 ports=self.model.ports)
+        self.timing = dict(self.model.timing, compile=time.perf_counter() - t0)
+
+    def _xdmf(self, name: str, kept: list) -> BeamXDMF | None:
+        """The branch's XDMF, with the kept states of a resumed branch written first."""
+        if not self.scene["output"]["xdmf"]:
+            return None
+        model = self.model
+        xdmf = BeamXDMF(self.out / "xdmf" / f"{name}.xdmf", model.mesh, model.forms,
+                        {"excess_length": model.cell_excess_lengths})
+        if kept:
+            w = model.forms.w.x.array
+            current = w.copy()
+            for entry in kept:
+                w[:] = self.store.load_state(entry)["w"]
+                xdmf.write(entry["eps_r"])
+            w[:] = current
+        return xdmf
+
+    def branch(self, name: str, phase: str, level, start_w: np.ndarray, start: float,
+               marks: list) -> dict:
+        """Run (or resume, or reuse) one path from start through every mark; its record is
+        written at each mark and returned."""
+        start_hash = content_hash(start_w)
+        resume = self.store.resume(name, marks, start_hash)
+        cont, inv = self.cont, self.store.invocation
+        if resume is not None and resume.complete:
+            self.progress(f"  {name}: finished earlier, reused")
+            inv["reused"].append(name)
+            if len(resume.marks_done) == len(resume.record["marks_done"]):
+                return resume.record
+            return self._record(name, phase, level, start_hash, "complete", None, resume.states,
+                                resume.marks_done, resume.solver, resume.wall_s)
+        states, done, solver, wall = [], [], Stats().to_dict(), 0.0
+        if resume is not None:
+            states, done = resume.states, resume.marks_done
+            solver, wall = resume.solver, resume.wall_s
+            last = states[-1]
+            self.progress(f"  {name}: resuming at eps_r = {last['eps_r']:.4f}")
+            inv["resumed"].append(name)
+            cont.begin(self.store.load_state(last)["w"], last["eps_r"], State.from_dict(last))
+        else:
+            inv["computed"].append(name)
+            cont.begin(start_w, start)
+        xdmf = self._xdmf(name, states)
+        self.recorder.start(name, phase, level, len(states), xdmf)
+        before, t0 = cont.stats.snapshot(), time.perf_counter()
+        kept = len(states)
+
+        def so_far():
+            new = [st.to_dict() for st in cont.states[1 if kept else 0:]]
+            return (states + new, Stats.total([solver, cont.stats.since(before).to_dict()])
+                    .to_dict(), wall + time.perf_counter() - t0)
+
+        error = None
+        try:
+            for mark in marks[len(done):]:
+                cont.run(mark)
+                all_states, counts, elapsed = so_far()
+                done = done + [{"load": mark, "n_states": len(all_states), "solver": counts,
+                                "wall_s": elapsed}]
+                self.store.write(self._record(name, phase, level, start_hash, "partial", None,
+                                              all_states, done, counts, elapsed))
+        except ContinuationError as err:
+            error = {"message": str(err), "load": err.load, "last_converged_load": err.last_load}
+            self.progress(f"  {name}: STOPPED: {err}")
+        if xdmf is not None:
+            xdmf.close()
+        extra = {}
+        if phase == "recovery" and not error:
+            extra["perturbation_return"] = perturbation_test(cont)
+        all_states, counts, elapsed = so_far()
+        rec = self._record(name, phase, level, start_hash, "failed" if error else "complete",
+                           error, all_states, done, counts, elapsed) | extra
+        self.store.write(rec)
+        last = rec["states"][-1]
+        self.progress(f"  {name}: {len(rec['states']) - 1} steps to eps_r = {last['eps_r']:.3f}"
+                      f", energy {last['energy']:.3e}, max|u| {last['max_displacement']:.3e}, "
+                      f"{'FLAGGED' if last['flagged'] else 'certified'} ({rec['wall_s']:.1f} s)")
+        return rec
+
+    @staticmethod
+    def _record(name, phase, level, start_hash, status, error, states, marks_done, solver,
+                wall) -> dict:
+        return {"name": name, "phase": phase, "level": level, "status": status, "error": error,
+                "start_hash": start_hash, "wall_s": wall, "events": solver["events"],
+                "solver": solver, "path": _path_summary(states), "marks_done": marks_done,
+                "states": states}
+
+    def run(self) -> dict:
+        if self.scene["solver"]["path"] == "dynamic":
+            return _run_dynamic(self)
+        model, load = self.model, self.scene["load"]
+        self.progress(f"network seed {self.scene['network']['seed']}: "
+                      f"{len(model.net.segments)} segments, {len(model.net.attachment)} "
+                      f"attachment nodes, {model.forms.V.dofmap.index_map.size_global * 3} dofs")
+        zero = np.zeros_like(self.cont.x.array)
+        contraction = self.branch("contraction", "contraction", None, zero, 0.0,
+                                  _marks(0.0, self.levels[-1], load["record_every"],
+                                         self.levels))
+        records = [contraction]
+        for level in self.levels if load["recovery"] else ():
+            at = [s for s in contraction["states"] if abs(s["eps_r"] - level) < MARK_TOL]
+            name = f"recovery_{level:.{LEVEL_DECIMALS}f}"
+            if not at:
+                records.append({"name": name, "phase": "recovery", "level": level,
+                                "status": "not_started", "states": [],
+                                "error": {"message": f"contraction did not reach {level}"}})
+                continue
+            start_w = self.store.load_state(at[-1])["w"]
+            records.append(self.branch(name, "recovery", level, start_w, level,
+                                       _marks(level, 0.0, load["record_every"])))
+        summary = [_level_summary(r) for r in records if r["phase"] == "recovery"]
+        return self._document(records, summary, model.effects())
+
+    def _document(self, records, summary, effects) -> dict:
+        """The results document of the run from its branch records."""
+        self.timing["total"] = time.perf_counter() - self.t_start
+        self.store.finish(self.timing["total"])
+        dofs = self.model.forms.V.dofmap.index_map.size_global * 3
+        solver = Stats.total([r["solver"] for r in records if "solver" in r]).summary(dofs)
+        return {"effects": effects, "timing": self.timing, "solver": solver,
+                "invocations": self.store.invocations, "files": self.files,
+                "states": [st for r in records for st in r["states"]], "recoveries": summary,
+                "branches": [{k: r.get(k) for k in ("name", "status", "level", "error",
+                                                    "wall_s")} for r in records],
+                "error": next((r["error"] for r in records if r["status"] != "complete"), None)}
+
+
+SUMMARY_KEYS = ("eps_r", "energy", "residual", "newton_correction", "displacement_error_bound",
+                "negative_eigenvalues", "min_eigenvalue", "flagged", "max_displacement",
+                "excess_length_2Lf", "tension_fraction_2Lf", "compression_fraction_2Lf")
+
+
+def _level_summary(r: dict) -> dict:
+    """The results document's `recoveries` entry of one static recovery record."""
+    events = r.get("events", [])
+    return {"level": r["level"], "status": r["status"],
+            "final": {k: r["states"][-1][k] for k in SUMMARY_KEYS} if r["states"] else None,
+            "perturbation_return": r.get("perturbation_return"), "path": r.get("path"),
+            "snaps": sum(e["event"] == "snap" for e in events),
+            "path_jump_rejections": sum(e["event"] == "path_jump_rejected" for e in events),
+            "error": r.get("error")}
+
+
 def run(scene: dict, out: Path, comm=MPI.COMM_WORLD, progress=print,
         step_progress=None) -> dict:
     """Contraction through all levels, then recovery from each; returns the results document.
 
     progress(line) reports each branch; step_progress(line), if given, each accepted state."""
-    step_progress = step_progress or (lambda line: None)
-    t_start = time.perf_counter()
-    load = scene["load"]
-    # a rerun reuses a finished branch only if it was made by the same scene (and file)
-    scene_hash = fingerprint(scene) + (hashlib.sha1(
-        Path(scene["network"]["file"]).read_bytes()).hexdigest() if scene["network"]["file"]
-        else "")
-    levels = sorted(set(load["levels"]))
-    model = NetworkModel(scene, comm)
-    save_network(model.net, out / "network.geom.json", scene["network"])
-    (out / "checkpoints").mkdir(exist_ok=True)
-    (out / "branches").mkdir(exist_ok=True)
-    if scene["output"]["xdmf"]:
-        (out / "xdmf").mkdir(exist_ok=True)
-    model.save_fibers(out / "fibers.npz")
-    ctx = {"phase": "contraction", "level": None, "xdmf": None, "name": "contraction"}
-
-    def on_accept(state):
-        state.extra.update({"phase": ctx["phase"], "eps_r": state.load, "level": ctx["level"],
-                            "flagged": not state.stable if state.stable is not None
-                            else not state.certified})
-        fibers = model.fiber_state()
-        state.extra.update(model.observables(fibers))
-        tag = (f"t_{state.extra['time']:.4f}" if "time" in state.extra
-               else f"eps_{state.load:.6f}")
-        state.extra["state_file"] = f"states/{ctx['name']}/{tag}.npz"
-        save_arrays(out / state.extra["state_file"], **fibers)
-        if ctx["xdmf"] is not None:
-            ctx["xdmf"].write(state.load)
-        step_progress(f"    {ctx['phase']} (level {ctx['level']}) eps_r = {state.load:.4f}: "
-                      f"{state.iterations} Newton iterations, "
-                      f"{'FLAGGED' if state.extra['flagged'] else 'certified'}")
-
-    t0 = time.perf_counter()
-    cont = Continuation(model.forms, model.bcs, model.set_load, None, scene["solver"], comm,
-                        on_accept=on_accept, ports=model.ports)
-    timing = dict(model.timing, compile=time.perf_counter() - t0)
-
-    def record(name, status, error, wall, events, states):
-        return {"name": name, "phase": ctx["phase"], "level": ctx["level"], "status": status,
-                "error": error, "scene_hash": scene_hash, "wall_s": wall, "events": events,
-                "path": {"min_eigenvalue": min((s["min_eigenvalue"] for s in states
-                                                if s["min_eigenvalue"] is not None),
-                                               default=None),
-                         "max_negative_eigenvalues": max((s["negative_eigenvalues"] or 0
-                                                          for s in states), default=0)},
-                "states": states}
-
-    def branch(name, start_x, start, end, targets):
-        """Run one path; returns its record (also written to DIR/branches/NAME.json).
-
-        The contraction writes a partial record and a checkpoint at every level, so a run
-        that was killed resumes from its last level."""
-        path = out / "branches" / f"{name}.json"
-        ctx["name"] = name
-        saved_states, saved_events, saved_wall = [], [], 0.0
-        earlier = json.loads(path.read_text()) if path.exists() else None
-        if earlier and earlier.get("scene_hash") == scene_hash:
-            if earlier["status"] == "complete":
-                progress(f"  {name}: finished earlier, skipped")
-                return earlier
-            resume = earlier["states"][-1]["eps_r"] if earlier["states"] else None
-            ckpt = out / "checkpoints" / f"{name}_{resume:.4f}.npy" if resume else None
-            if earlier["status"] == "partial" and ckpt is not None and ckpt.exists():
-                progress(f"  {name}: resuming from the checkpoint at eps_r = {resume:.4f}")
-                saved_states, saved_events = earlier["states"], earlier["events"]
-                saved_wall = earlier["wall_s"]
-                start_x, start = np.load(ckpt), resume
-                targets = [t for t in targets if (t - resume) * (end - start) > 1e-12]
-        ctx["xdmf"] = BeamXDMF(out / "xdmf" / f"{name}.xdmf", model.mesh, model.forms,
-                               {"excess_length": model.cell_excess_lengths}) \
-            if scene["output"]["xdmf"] else None
-        cont.begin(start_x, start)
-        first_event = len(cont.stats.events)
-        t0 = time.perf_counter()
-        error = None
-
-        def states_so_far():
-            new = [st.to_dict() for st in cont.states]
-            return saved_states + (new[1:] if saved_states else new)   # resume: no duplicate
-
-        try:
-            for target in targets:
-                cont.run(target)
-                if ctx["phase"] == "contraction" and any(abs(target - lv) < 1e-12
-                                                         for lv in levels):
-                    save_array(out / "checkpoints" / f"{name}_{target:.4f}.npy", cont.x.array)
-                    write_json(path, record(name, "partial", None, saved_wall +
-                                            time.perf_counter() - t0, saved_events +
-                                            cont.stats.events[first_event:], states_so_far()))
-        except ContinuationError as err:
-            error = {"message": str(err), "load": err.load, "last_converged_load": err.last_load}
-            progress(f"  {name}: STOPPED: {err}")
-        if ctx["xdmf"] is not None:
-            ctx["xdmf"].close()
-        rec = record(name, "failed" if error else "complete", error,
-                     saved_wall + time.perf_counter() - t0,
-                     saved_events + cont.stats.events[first_event:], states_so_far())
-        if ctx["phase"] == "recovery" and not error:
-            rec["perturbation_return"] = perturbation_test(cont)
-        write_json(path, rec)
-        last = rec["states"][-1]
-        progress(f"  {name}: {len(rec['states']) - 1} steps to eps_r = {last['eps_r']:.3f}, "
-                 f"energy {last['energy']:.3e}, max|u| {last['max_displacement']:.3e}, "
-                 f"{'FLAGGED' if last['flagged'] else 'certified'} ({rec['wall_s']:.1f} s)")
-        return rec
-
-    if scene["solver"]["path"] == "dynamic":
-        return _run_dynamic(scene, out, model, cont, ctx, levels, timing, t_start, progress)
-    records = []
-    zero = np.zeros_like(cont.x.array)
-    progress(f"network seed {scene['network']['seed']}: {len(model.net.segments)} segments, "
-             f"{len(model.net.attachment)} attachment nodes, "
-             f"{model.forms.V.dofmap.index_map.size_global * 3} dofs")
-    contraction = branch("contraction", zero, 0.0, levels[-1],
-                         _marks(0.0, levels[-1], load["record_every"], levels))
-    records.append(contraction)
-    reached = {round(s["eps_r"], 12) for s in contraction["states"]}
-    if load["recovery"]:
-        for level in levels:
-            ckpt = out / "checkpoints" / f"contraction_{level:.4f}.npy"
-            if round(level, 12) not in reached or not ckpt.exists():
-                records.append({"name": f"recovery_{level:.4f}", "phase": "recovery",
-                                "level": level, "status": "not_started", "states": [],
-                                "error": {"message": f"contraction did not reach {level}"}})
-                continue
-            ctx.update(phase="recovery", level=level)
-            records.append(branch(f"recovery_{level:.4f}", np.load(ckpt), level, 0.0,
-                                  _marks(level, 0.0, load["record_every"])))
-    timing["total"] = time.perf_counter() - t_start
-    summary = [{"level": r["level"], "status": r["status"],
-                "final": {k: r["states"][-1][k] for k in
-                          ("eps_r", "energy", "residual", "newton_correction",
-                           "displacement_error_bound", "negative_eigenvalues",
-                           "min_eigenvalue", "flagged", "max_displacement",
-                           "excess_length_2Lf", "tension_fraction_2Lf",
-                           "compression_fraction_2Lf")} if r["states"] else None,
-                "perturbation_return": r.get("perturbation_return"),
-                "path": r.get("path"),
-                "snaps": sum(e["event"] == "snap" for e in r.get("events", [])),
-                "cutbacks_or_rejections": sum(e["event"] == "path_jump_rejected"
-                                              for e in r.get("events", [])),
-                "error": r.get("error")}
-               for r in records if r["phase"] == "recovery"]
-    return _document(model, cont, records, summary, timing, model.effects())
+    return NetworkProgram(scene, out, comm, progress, step_progress).run()
 
 
-def _document(model, cont, records, summary, timing, effects) -> dict:
-    """The results document of a network run from its branch records."""
-    return {"effects": effects, "timing": timing,
-            "solver": cont.stats.summary(model.forms.V.dofmap.index_map.size_global * 3),
-            "states": [st for r in records for st in r["states"]], "recoveries": summary,
-            "branches": [{k: r.get(k) for k in ("name", "status", "level", "error", "wall_s")}
-                         for r in records],
-            "error": next((r["error"] for r in records if r["status"] != "complete"), None)}
-
-
-def _run_dynamic(scene, out, model, cont, ctx, levels, timing, t_start, progress) -> dict:
+def _run_dynamic(prog: NetworkProgram) -> dict:
     """Each level on its own: smooth-step contraction ramp + hold, then recovery ramp + hold,
-    each end state certified and compared with a static re-solve started from it."""
-    from .dynamics import DynamicPath, rigid_split
+    each end state certified and compared with a static re-solve started from it. Dynamic
+    branches are recomputed on every invocation (they are deterministic)."""
+    from .dynamics import DynamicPath
+    scene, model, cont, progress = prog.scene, prog.model, prog.cont, prog.progress
     dyn = DynamicPath(cont, scene["dynamics"])
-    X = model.X
-    every = scene["load"]["record_every"]
     records = []
-
-    def end_check(load):
-        """Static re-solve from the dynamic end state (Newton, then the proximal iteration if
-    Newton fails); the difference split into rigid motion."""
-        x_dyn = cont.x.array.copy()
-        dyn_state = cont.states[-1]
-        ok, n, how = cont.relax(load)
-        if not ok:
-            cont.x.array[:] = x_dyn
-            return {"converged": False, "how": how}
-        static = cont.certify(load, n, 0.0, "static_resolve")
-        static.extra.update(model.observables())
-        d = (cont.x.array - x_dyn).reshape(-1, 3)
-        u_dyn = x_dyn.reshape(-1, 3)[:, :2]
-        split = rigid_split(d[:, :2], d[:, 2], X + u_dyn, model.c)
-        cont.x.array[:] = x_dyn               # the dynamic path goes on from its own state
-        return {"converged": True, "how": how, "static_state": static.to_dict(), **split,
-                "energy_difference": dyn_state.energy - static.energy}
-
-    for level in levels:
+    for level in prog.levels:
         for phase, start, end in (("contraction", 0.0, level), ("recovery", level, 0.0)):
-            name = f"dynamic_{phase}_{level:.4f}"
-            ctx.update(phase=phase, level=level, xdmf=None, name=name)
-            if phase == "contraction":
-                cont.begin(np.zeros_like(cont.x.array), 0.0)
-            else:
-                cont.begin(cont.x.array.copy(), level)
-            model.set_load(start)
-            cont.problem.lam = start
-            t0 = time.perf_counter()
-
-            def on_state(state, t, kinetic):
-                state.extra.update({"time": t, "kinetic_energy": kinetic})
-                cont.states.append(state)
-                cont.on_accept(state)
-
-            error = None
-            on_state(cont.certify(start, 0, 0.0, "initial"), 0.0, 0.0)
-            try:
-                info = dyn.ramp(start, end, on_state, every)
-            except RuntimeError as err:
-                error = {"message": str(err)}
-                info = {}
-            rec = {"name": name, "phase": phase, "level": level,
-                   "status": "failed" if error else "complete", "error": error,
-                   "wall_s": time.perf_counter() - t0, **info,
-                   "states": [st.to_dict() for st in cont.states]}
-            if not error:
-                rec["static_resolve"] = end_check(end)
-                if phase == "recovery":
-                    rec["perturbation_return"] = perturbation_test(cont)
-            write_json(out / "branches" / f"{name}.json", rec)
+            rec = _dynamic_branch(prog, dyn, phase, level, start, end)
             records.append(rec)
             last = rec["states"][-1]
             sr = rec.get("static_resolve", {})
-            progress(f"  {name}: end energy {last['energy']:.3e}, kinetic "
+            progress(f"  {rec['name']}: end energy {last['energy']:.3e}, kinetic "
                      f"{last.get('kinetic_energy', 0):.2e}, max|u| "
                      f"{last['max_displacement']:.3e}; static re-solve: energy "
                      f"{sr.get('static_state', {}).get('energy', float('nan')):.3e}, "
                      f"difference {sr.get('difference_norm', float('nan')):.2e} "
                      f"({100 * sr.get('rigid_fraction', float('nan')):.1f}% rigid) "
                      f"({rec['wall_s']:.1f} s)")
-            if error:
+            if rec["error"]:
                 break
-    timing["total"] = time.perf_counter() - t_start
-    timing["dynamics"] = dyn.stats
-    summary = [{"level": r["level"], "status": r["status"],
-                "final": {k: r["states"][-1].get(k) for k in
-                          ("eps_r", "energy", "kinetic_energy", "residual",
-                           "displacement_error_bound", "negative_eigenvalues",
-                           "min_eigenvalue", "flagged", "max_displacement",
-                           "excess_length_2Lf")},
-                "static_resolve": {k: v for k, v in r.get("static_resolve", {}).items()
-                                   if k != "static_state"} | {
-                    k: r.get("static_resolve", {}).get("static_state", {}).get(k)
-                    for k in ("energy", "max_displacement", "excess_length_2Lf",
-                              "negative_eigenvalues", "flagged")},
-                "perturbation_return": r.get("perturbation_return"),
-                "error": r.get("error")}
-               for r in records if r["phase"] == "recovery"]
-    return _document(model, cont, records, summary, timing,
-                     model.effects() | {"path": "implicit dynamics"})
+    prog.timing["dynamics"] = dyn.stats
+    summary = [_dynamic_summary(r) for r in records if r["phase"] == "recovery"]
+    return prog._document(records, summary, model.effects() | {"path": "implicit dynamics"})
+
+
+def _dynamic_branch(prog, dyn, phase, level, start, end) -> dict:
+    """One dynamic ramp + hold from the current state (zero for a contraction)."""
+    model, cont = prog.model, prog.cont
+    name = f"dynamic_{phase}_{level:.{LEVEL_DECIMALS}f}"
+    prog.store.invocation["computed"].append(name)
+    prog.recorder.start(name, phase, level)
+    start_w = np.zeros_like(cont.x.array) if phase == "contraction" else cont.x.array.copy()
+    cont.begin(start_w, start)
+    model.set_load(start)
+    cont.problem.lam = start
+    before, t0 = cont.stats.snapshot(), time.perf_counter()
+
+    def on_state(state, t, kinetic):
+        state.extra.update({"time": t, "kinetic_energy": kinetic})
+        cont.states.append(state)
+        cont.on_accept(state)
+
+    error, info = None, {}
+    on_state(cont.certify(start, 0, 0.0, "initial"), 0.0, 0.0)
+    try:
+        info = dyn.ramp(start, end, on_state, prog.scene["load"]["record_every"])
+    except RuntimeError as err:
+        error = {"message": str(err)}
+    states = [st.to_dict() for st in cont.states]
+    rec = {"name": name, "phase": phase, "level": level,
+           "status": "failed" if error else "complete", "error": error, **info,
+           "states": states}
+    if not error:
+        rec["static_resolve"] = _end_check(model, cont, end)
+        if phase == "recovery":
+            rec["perturbation_return"] = perturbation_test(cont)
+    solver = cont.stats.since(before).to_dict()
+    rec.update(wall_s=time.perf_counter() - t0, solver=solver, events=solver["events"],
+               start_hash=content_hash(start_w))
+    prog.store.write(rec)
+    return rec
+
+
+def _end_check(model, cont, load) -> dict:
+    """Static re-solve from the dynamic end state (Newton, then the proximal iteration if
+    Newton fails); the difference split into rigid motion."""
+    from .dynamics import rigid_split
+    x_dyn = cont.x.array.copy()
+    dyn_state = cont.states[-1]
+    ok, n, how = cont.relax(load)
+    if not ok:
+        cont.x.array[:] = x_dyn
+        return {"converged": False, "how": how}
+    static = cont.certify(load, n, 0.0, "static_resolve")
+    static.extra.update(model.observables())
+    d = (cont.x.array - x_dyn).reshape(-1, 3)
+    u_dyn = x_dyn.reshape(-1, 3)[:, :2]
+    split = rigid_split(d[:, :2], d[:, 2], model.X + u_dyn, model.c)
+    cont.x.array[:] = x_dyn               # the dynamic path goes on from its own state
+    return {"converged": True, "how": how, "static_state": static.to_dict(), **split,
+            "energy_difference": dyn_state.energy - static.energy}
+
+
+def _dynamic_summary(r: dict) -> dict:
+    """The results document's `recoveries` entry of one dynamic recovery record."""
+    sr = r.get("static_resolve", {})
+    return {"level": r["level"], "status": r["status"],
+            "final": {k: r["states"][-1].get(k) for k in
+                      ("eps_r", "energy", "kinetic_energy", "residual",
+                       "displacement_error_bound", "negative_eigenvalues",
+                       "min_eigenvalue", "flagged", "max_displacement",
+                       "excess_length_2Lf")},
+            "static_resolve": {k: v for k, v in sr.items() if k != "static_state"} | {
+                k: sr.get("static_state", {}).get(k)
+                for k in ("energy", "max_displacement", "excess_length_2Lf",
+                          "negative_eigenvalues", "flagged")},
+            "perturbation_return": r.get("perturbation_return"),
+            "error": r.get("error")}

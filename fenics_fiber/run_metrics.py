@@ -7,24 +7,27 @@ fenics_fiber.metrics and docs/metrics.md.
 """
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import numpy as np
 
 from . import metrics as m
-from .io import write_json
+from .files import DamagedFile, load_arrays, read_json, write_json
 
 REGIONS = (2.0, 1.0, 0.5)      # h, L_f
 R_MAX = 8.0                    # L_f: extent of the radial profiles
 XI_FLOOR = 1e-9                # L_f: total defects below this are round-off (k undefined)
+CHI_FLOOR = XI_FLOOR**2        # L_f^2: chi (a mean squared displacement) below is round-off
 
 
 class RunMetrics:
     def __init__(self, run_dir: Path):
         self.dir = Path(run_dir)
-        self.doc = json.loads((self.dir / "results.json").read_text())
-        self.geo = m.FiberGeometry.load(self.dir / "fibers.npz")
+        self.doc = read_json(self.dir / "results.json", "results")
+        if "states" not in self.doc or "files" not in self.doc:
+            raise DamagedFile(self.dir / "results.json", "not the results of a network run")
+        self.geo = m.FiberGeometry.from_arrays(load_arrays(
+            self.dir / "fibers.npz", self.doc["files"].get("fibers.npz"), "fiber geometry"))
         g = self.geo
         self.edges = m.bin_edges(R_MAX)
         self.r = m.bin_centres(self.edges)
@@ -39,7 +42,8 @@ class RunMetrics:
         self._rho_ref = self._density(np.zeros_like(self.ref_points))
 
     def _state(self, entry) -> m.FiberState:
-        return m.FiberState.load(self.dir / entry["state_file"])
+        return m.FiberState.from_arrays(load_arrays(self.dir / entry["state_file"],
+                                                    entry.get("state_sha256"), "state"))
 
     def _density(self, u_near: np.ndarray) -> dict:
         """Mean kernel density at the deformed positions of each region's points."""
@@ -162,12 +166,14 @@ class RunMetrics:
             for h in REGIONS:
                 chi0 = have[0]["recovered"]["chi"][h]
                 for r in have:
+                    chi = r["recovered"]["chi"][h]
+                    # a ratio of round-off is undefined, not a number
                     r["recovered"].setdefault("chi_normalised", {})[h] = (
-                        r["recovered"]["chi"][h] / chi0 if chi0 > 0 else float("nan"))
+                        chi / chi0 if chi0 > CHI_FLOOR and chi > CHI_FLOOR else None)
 
 
 def evaluate_run(run_dir: Path) -> dict:
     """Compute and write DIR/metrics.json; returns it."""
-    doc = RunMetrics(run_dir).evaluate()
-    write_json(Path(run_dir) / "metrics.json", doc)
-    return json.loads((Path(run_dir) / "metrics.json").read_text())
+    path = Path(run_dir) / "metrics.json"
+    path.unlink(missing_ok=True)          # never leave stale metrics beside changed states
+    return write_json(path, RunMetrics(run_dir).evaluate())

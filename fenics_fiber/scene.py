@@ -1,8 +1,10 @@
 """Scene files: TOML in, a validated, fully resolved nested dict out.
 
 A scene says what is simulated and nothing else is built. Every key has a type, a default and
-an allowed range; an unknown key, a wrong type or an impossible value raises SceneError naming
-the key and what is allowed. Lengths are in units of the beam length L (single beams).
+a finite allowed range; an unknown key, a wrong type, a non-finite or impossible value raises
+SceneError naming the key and what is allowed. Single beams: lengths in any unit, the beam
+length L given by geometry.length. Networks: every length is in L_f, the mean segment length,
+which is the unit (the generator scales its networks to mean segment length 1).
 """
 from __future__ import annotations
 
@@ -36,27 +38,53 @@ class Field:
     allowed: str = ""           # human text for the check
 
 
-def _num(doc, default, check=None, allowed=""):
-    return Field((int, float), default, doc, check, allowed)
+def _fmt(x) -> str:
+    return f"{x:g}"
 
 
-def _positive(doc, default):
-    return _num(doc, default, lambda v: v > 0 and math.isfinite(v), "a number > 0")
+def _num(doc, default, lo=-1e6, hi=1e6, open_lo=False, open_hi=False):
+    """A finite number in [lo, hi] (a bound is excluded where open_*)."""
+    def check(v):
+        return (math.isfinite(v) and (v > lo if open_lo else v >= lo)
+                and (v < hi if open_hi else v <= hi))
+    text = f"a number in {'(' if open_lo else '['}{_fmt(lo)}, {_fmt(hi)}{')' if open_hi else ']'}"
+    return Field((int, float), default, doc, check, text)
+
+
+def _positive(doc, default, hi=1e6):
+    return _num(doc, default, 0.0, hi, open_lo=True)
 
 
 def _choice(doc, default, options):
     return Field(str, default, doc, lambda v: v in options, "one of " + ", ".join(options))
 
 
-def _int(doc, default, lo, hi=None):
-    text = f"an integer >= {lo}" + (f" and <= {hi}" if hi is not None else "")
-    return Field(int, default, doc, lambda v: v >= lo and (hi is None or v <= hi), text)
+def _int(doc, default, lo, hi):
+    return Field(int, default, doc, lambda v: lo <= v <= hi,
+                 f"an integer in [{lo}, {hi}]")
 
 
 def _vector2(doc, default):
     return Field(list, default, doc,
-                 lambda v: len(v) == 2 and all(isinstance(c, (int, float)) for c in v)
-                 and any(c != 0 for c in v), "a list of two numbers, not both zero")
+                 lambda v: len(v) == 2 and all(isinstance(c, (int, float))
+                                               and not isinstance(c, bool)
+                                               and math.isfinite(c) and abs(c) <= 1e6
+                                               for c in v)
+                 and any(c != 0 for c in v),
+                 "a list of two finite numbers (|x| <= 1e6), not both zero")
+
+
+LEVEL_DECIMALS = 4      # branches are named by their level to this many decimals
+MAX_SEED = 2**32 - 1
+
+
+def _levels_ok(v) -> bool:
+    if not (1 <= len(v) <= 100 and all(isinstance(x, (int, float)) and not isinstance(x, bool)
+                                       and math.isfinite(x) and 0 < x < 1 for x in v)):
+        return False
+    named = [round(x, LEVEL_DECIMALS) for x in v]
+    return (all(abs(x - n) < 1e-12 for x, n in zip(v, named))
+            and len(set(named)) == len(named))
 
 
 SUPPORTS = ("clamped", "pinned", "free")
@@ -70,7 +98,7 @@ SCHEMA: dict[str, dict[str, Field]] = {
         "type": _choice("what is simulated: a single beam layout or a fiber network", "straight",
                         ("straight", "toggle", "network")),
         "length": _positive("straight: beam length L", 1.0),
-        "angle": _num("straight: beam direction, degrees from +x", 0.0),
+        "angle": _num("straight: beam direction, degrees from +x", 0.0, -360.0, 360.0),
         "half_span": _positive("toggle: half span b of the two-member frame", 1.0),
         "rise": _positive("toggle: apex height h above the supports", 0.1),
         "elements": _int("elements per member (P2, 2-point Gauss)", 8, 1, 100000),
@@ -79,48 +107,45 @@ SCHEMA: dict[str, dict[str, Field]] = {
         "file": Field(str, "", "a network.geom.json to use instead of generating one (nodes, "
                       "segments, domain_size; the inclusion rules are applied to it, generator "
                       "keys are ignored); empty: generate"),
-        "seed": _int("random seed of the network (numpy Generator)", 1, 0),
-        "domain_size": _num("side of the square domain, L_f", 23.0, lambda v: v >= 4,
-                            "a number >= 4 (a few L_f)"),
-        "fiber_length": _positive("target mean segment length L_f (the length unit)", 1.0),
-        "density": _num("realised node density, nodes per L_f^2", 2.0,
-                        lambda v: 0 < v <= 20, "a number in (0, 20]"),
+        "seed": _int("random seed of the network (numpy Generator)", 1, 0, MAX_SEED),
+        "domain_size": _num("side of the square domain, L_f", 23.0, 4.0, 400.0),
+        "density": _num("realised node density, nodes per L_f^2", 2.0, 0.0, 20.0,
+                        open_lo=True),
         "valency": Field(list, [0.76, 0.12, 0.08, 0.04],
                          "probabilities of target valencies 3, 4, 5, ... (mean 3.4 by default)",
-                         lambda v: len(v) >= 1 and all(isinstance(x, (int, float)) and x >= 0
-                                                      for x in v) and sum(v) > 0,
-                         "a list of probabilities >= 0 with a positive sum"),
-        "candidates": _int("nearest neighbours looked at when linking a node", 200, 3),
-        "anneal_sweeps": _int("simulated-annealing sweeps over all nodes", 200, 0),
-        "anneal_temperature": _num("initial annealing temperature, L_f^2", 1e-3,
-                                   lambda v: v >= 0, "a number >= 0"),
+                         lambda v: 1 <= len(v) <= 20 and all(
+                             isinstance(x, (int, float)) and not isinstance(x, bool)
+                             and 0 <= x <= 1 for x in v) and sum(v) > 0,
+                         "a list of 1 to 20 probabilities in [0, 1] with a positive sum"),
+        "candidates": _int("nearest neighbours looked at when linking a node", 200, 3, 10000),
+        "anneal_sweeps": _int("simulated-annealing sweeps over all nodes", 200, 0, 100000),
+        "anneal_temperature": _num("initial annealing temperature, L_f^2", 1e-3, 0.0, 100.0),
         "straighten": _num("fraction of the way each node moves toward its straightest line",
-                           0.5, lambda v: 0 <= v <= 1, "a number in [0, 1]"),
-        "crop": _num("fraction cropped from each side of the generated square", 0.15,
-                     lambda v: 0 <= v <= 0.4, "a number in [0, 0.4]"),
+                           0.5, 0.0, 1.0),
+        "crop": _num("fraction cropped from each side of the generated square", 0.15, 0.0, 0.4),
         "min_segment": _num("shortest segment, L_f; shorter ones are contracted", 0.05,
-                            lambda v: 0 < v < 0.5, "a number in (0, 0.5)"),
+                            0.0, 0.5, open_lo=True, open_hi=True),
         "elements_per_segment": _int("beam elements per segment (3-node each)", 2, 1, 64),
         "boundary": _choice("outer boundary: free (the paper) or clamped (u = 0, theta = 0 at "
                             "nodes within 0.5 L_f of the domain edge, the lab's older inputs)",
                             "free", ("free", "clamped")),
     },
     "inclusion": {
-        "diameter": _positive("inclusion diameter D, L_f", 2.0),
+        "diameter": _positive("inclusion diameter D, L_f", 2.0, 200.0),
         "model": _choice("rigid: attachment nodes follow u = -eps_r (X - c), theta = 0; "
                          "compliant: elastic disk with a thermal eigenstrain, rigid cross-links",
                          "rigid", ("rigid", "compliant")),
         "stiffness_ratio": _positive("compliant: disk Young's modulus x L_f^2 / fiber EA (unit "
-                                     "thickness, plane stress)", 1e8),
-        "poisson": _num("compliant: disk Poisson ratio", 0.3, lambda v: -1 < v < 0.5,
-                        "a number in (-1, 0.5)"),
+                                     "thickness, plane stress)", 1e8, 1e16),
+        "poisson": _num("compliant: disk Poisson ratio", 0.3, -1.0, 0.5, open_lo=True,
+                        open_hi=True),
         "mesh_size": _num("compliant: triangle size in the disk, L_f (0: radius / 4)", 0.0,
-                          lambda v: v >= 0, "a number >= 0"),
+                          0.0, 100.0),
     },
     "material": {
-        "EA": _positive("axial stiffness", 1.0),
-        "GA": _positive("shear stiffness", 0.5),
-        "EI": _positive("bending stiffness", 1e-4),
+        "EA": _num("axial stiffness", 1.0, 1e-9, 1e9),
+        "GA": _num("shear stiffness", 0.5, 1e-9, 1e9),
+        "EI": _num("bending stiffness", 1e-4, 1e-9, 1e9),
     },
     "model": {
         "kinematics": _choice("beam kinematics", "nonlinear", ("nonlinear", "linear")),
@@ -140,45 +165,42 @@ SCHEMA: dict[str, dict[str, Field]] = {
         "levels": Field(list, [0.04, 0.08, 0.12, 0.16, 0.21, 0.25, 0.30, 0.35, 0.40, 0.45, 0.50,
                                0.55, 0.60],
                         "contraction: radial engineering strains eps_r, each recovered to 0",
-                        lambda v: len(v) >= 1 and all(isinstance(x, (int, float)) and 0 < x < 1
-                                                     for x in v),
-                        "a non-empty list of strains in (0, 1) (eps_r = 1 collapses the "
-                        "inclusion)"),
+                        _levels_ok,
+                        f"a list of 1 to 100 distinct strains in (0, 1), each with at most "
+                        f"{LEVEL_DECIMALS} decimals (branches are named by the level; eps_r = 1 "
+                        f"collapses the inclusion)"),
         "record_every": _num("contraction: a state is recorded at least every this much eps_r",
-                             0.02, lambda v: 0 < v <= 1, "a number in (0, 1]"),
+                             0.02, 1e-4, 1.0),
         "recovery": Field(bool, True, "contraction: recover to eps_r = 0 from every level"),
-        "alpha": _num("tip_force: |P| L^2/EI", 1.0, lambda v: v >= 0, "a number >= 0"),
+        "alpha": _num("tip_force: |P| L^2/EI", 1.0, 0.0, 1e4),
         "direction": _vector2("tip_force: direction of the dead tip force", [0.0, -1.0]),
         "ratio": _num("compression: P/P_cr, P_cr the exact critical load of this model", 1.5,
-                      lambda v: v >= 0, "a number >= 0"),
-        "imperfection": _num("compression: transverse tip force as a fraction of P", 0.0),
+                      0.0, 100.0),
+        "imperfection": _num("compression: transverse tip force as a fraction of P", 0.0,
+                             -1.0, 1.0),
         "value": _num("apex_displacement: final downward apex displacement / rise; "
-                      "end_rotation: final end rotation, rad", 2.0,
-                      lambda v: v >= 0, "a number >= 0"),
+                      "end_rotation: final end rotation, rad", 2.0, 0.0, 1e3),
     },
     "solver": {
-        "steps": _int("initial number of load steps over the program", 10, 1),
-        "max_step": _num("largest load step (fraction of the program)", 0.25,
-                         lambda v: 0 < v <= 1, "a number in (0, 1]"),
-        "min_step": _num("smallest load step before giving up", 1e-5,
-                         lambda v: 0 < v < 1, "a number in (0, 1)"),
-        "grow": _num("step growth factor after fast convergence", 1.5, lambda v: v >= 1,
-                     "a number >= 1"),
-        "cut": _num("step cut factor after a failure", 0.5, lambda v: 0 < v < 1,
-                    "a number in (0, 1)"),
-        "fast_iterations": _int("Newton iterations counted as fast convergence", 6, 1),
-        "max_iterations": _int("Newton iteration limit per step", 25, 2),
-        "rtol": _num("Newton relative tolerance (incremental criterion)", 1e-10,
-                     lambda v: 0 < v < 1, "a number in (0, 1)"),
-        "atol": _num("Newton absolute tolerance (incremental criterion)", 1e-12,
-                     lambda v: 0 < v < 1, "a number in (0, 1)"),
+        "steps": _int("initial number of load steps over the program", 10, 1, 100000),
+        "max_step": _num("largest load step (fraction of the program)", 0.25, 0.0, 1.0,
+                         open_lo=True),
+        "min_step": _num("smallest load step before giving up", 1e-5, 1e-12, 1.0,
+                         open_hi=True),
+        "grow": _num("step growth factor after fast convergence", 1.5, 1.0, 10.0),
+        "cut": _num("step cut factor after a failure", 0.5, 0.01, 0.99),
+        "fast_iterations": _int("Newton iterations counted as fast convergence", 6, 1, 1000),
+        "max_iterations": _int("Newton iteration limit per step", 25, 2, 1000),
+        "rtol": _num("Newton relative tolerance (incremental criterion)", 1e-10, 0.0, 0.1,
+                     open_lo=True),
+        "atol": _num("Newton absolute tolerance (incremental criterion)", 1e-12, 0.0, 0.1,
+                     open_lo=True),
         "displacement_tol": _num("certificate: the Newton correction max |K^-1 r| at the state "
                                  "(its estimated distance to the equilibrium, length units); "
                                  "residual/|lambda_min|, its worst case, is reported beside it",
-                                 1e-8, lambda v: v > 0, "a number > 0"),
+                                 1e-8, 0.0, 1e-6, open_lo=True),
         "residual_tol": _num("certificate where no eigenvalue is computed (parallel): "
-                             "residual / internal force norm", 1e-8,
-                             lambda v: v > 0, "a number > 0"),
+                             "residual / internal force norm", 1e-8, 0.0, 1e-6, open_lo=True),
         "lu": _choice("LU of the Newton solves: MUMPS (pivoting) or PETSc's own with AMD "
                       "ordering (no pivoting; faster)", "petsc", ("mumps", "petsc")),
         "path": _choice("network load path: static continuation, or implicit dynamics with "
@@ -186,44 +208,45 @@ SCHEMA: dict[str, dict[str, Field]] = {
                         "own ramps)", "static", ("static", "dynamic")),
         "stabilisation": _choice("fallback where plain Newton fails at the minimum step",
                                  "proximal", ("proximal", "none")),
-        "proximal_weight": _positive("proximal weight mu relative to EA/L^2", 1e-2),
+        "proximal_weight": _positive("proximal weight mu relative to EA/L^2", 1e-2, 1e3),
         "corrector_ratio": _positive("largest Newton correction / predicted increment (in L, "
-                                     "floor 1e-4) before the step is cut", 1.0),
+                                     "floor 1e-4) before the step is cut", 1.0, 1e3),
         "stability_retries": _int("shorter retries of a step that lost stability before it "
-                                  "counts as a critical point", 3, 0),
+                                  "counts as a critical point", 3, 0, 20),
         "stability": Field(bool, True, "count negative tangent eigenvalues (MUMPS inertia)"),
         "branch_switching": Field(bool, True,
                                   "leave an unstable state along the critical eigenvector"),
-        "branch_perturbation": _positive("smallest size of that perturbation (tried x1 and x10), in L", 1e-2),
-        "critical_tolerance": _positive("relative load tolerance locating critical points", 1e-7),
+        "branch_perturbation": _positive("smallest size of that perturbation (tried x1 and "
+                                         "x10), in L", 1e-2, 1.0),
+        "critical_tolerance": _positive("relative load tolerance locating critical points",
+                                        1e-7, 1e-2),
     },
     "dynamics": {
         "density": _positive("mass per unit volume rho (rho A per length, A = 1); mass-scaled so "
-                            "the slowest network mode is fast against the ramp", 1e-4),
-        "rotary_inertia": _positive("I/A of the section, L_f^2 (rotary mass rho I)", 1e-4),
+                             "the slowest network mode is fast against the ramp", 1e-4),
+        "rotary_inertia": _positive("I/A of the section, L_f^2 (rotary mass rho I)", 1e-4, 1e3),
         "damping": _num("mass-proportional damping alpha, 1/s (the lab's inputs: 0.007)", 0.007,
-                        lambda v: v >= 0, "a number >= 0"),
-        "time_step": _positive("backward-Euler time step, s (halved where Newton fails)", 1.0),
-        "ramp_time": _positive("smooth-step load ramp duration, s", 100.0),
-        "hold_time": _num("hold at the end load after the ramp, s", 100.0, lambda v: v >= 0,
-                          "a number >= 0"),
+                        0.0, 1e6),
+        "time_step": _positive("backward-Euler time step, s (halved where Newton fails)", 1.0,
+                               1e6),
+        "ramp_time": _positive("smooth-step load ramp duration, s", 100.0, 1e7),
+        "hold_time": _num("hold at the end load after the ramp, s", 100.0, 0.0, 1e7),
     },
     "metrics": {
         "tension_threshold": _num("a segment is in tension (compression) when its length-"
                                   "averaged axial force exceeds this fraction of the largest "
                                   "|force| in the state (round-off alone puts ~30% of an "
                                   "unstressed network 'in tension' without one)", 1e-6,
-                                  lambda v: 0 <= v < 1, "a number in [0, 1)"),
-        "force_floor": _num("absolute force floor of that threshold, EA units", 1e-12,
-                            lambda v: v >= 0, "a number >= 0"),
+                                  0.0, 1.0, open_hi=True),
+        "force_floor": _num("absolute force floor of that threshold, EA units", 1e-12, 0.0, 1.0),
     },
     "study": {
         "seeds": Field(list, [1, 2, 3, 4, 5, 6, 7, 8],
                        "fenics-fiber study: the network seeds of the ensemble",
-                       lambda v: len(v) >= 1 and len(set(v)) == len(v)
-                       and all(isinstance(x, int) and not isinstance(x, bool) and x >= 0
-                               for x in v),
-                       "a non-empty list of distinct integers >= 0"),
+                       lambda v: 1 <= len(v) <= 1000 and len(set(v)) == len(v)
+                       and all(isinstance(x, int) and not isinstance(x, bool)
+                               and 0 <= x <= MAX_SEED for x in v),
+                       f"a list of 1 to 1000 distinct integers in [0, {MAX_SEED}]"),
     },
     "output": {
         "xdmf": Field(bool, True, "write u, theta, axial force per accepted step to XDMF"),
@@ -268,6 +291,11 @@ def _check_consistency(s: dict) -> None:
     g, load, sup = s["geometry"], s["load"], s["supports"]
     if s["solver"]["min_step"] > s["solver"]["max_step"]:
         raise SceneError("solver.min_step", "must not exceed solver.max_step")
+    dyn = s["dynamics"]
+    if s["solver"]["path"] == "dynamic" and \
+            (dyn["ramp_time"] + dyn["hold_time"]) / dyn["time_step"] > 1e6:
+        raise SceneError("dynamics.time_step", "(ramp_time + hold_time) / time_step must not "
+                         "exceed 1e6 time steps", dyn["time_step"])
     if load["type"] == "end_rotation" and not (g["type"] == "straight" and
                                                sup["start"] == "clamped"):
         raise SceneError("load.type", "end_rotation needs a straight beam with "
@@ -311,6 +339,32 @@ def fingerprint(scene: dict) -> str:
     return hashlib.sha1(json.dumps(kept, sort_keys=True).encode()).hexdigest()
 
 
+def run_identity(scene: dict) -> str:
+    """The one definition of "the same run" (for `run` reuse and `study` skips): the
+    fingerprint plus the content of the network file, if one is used."""
+    path = scene["network"]["file"] if scene["geometry"]["type"] == "network" else ""
+    if not path:
+        return fingerprint(scene)
+    try:
+        content = hashlib.sha256(Path(path).read_bytes()).hexdigest()
+    except OSError as err:
+        raise SceneError("network.file", f"cannot read it ({err.strerror})", path) from None
+    return fingerprint(scene) + "+" + content
+
+
+def differing_keys(a: dict, b: dict) -> list[str]:
+    """section.key of every setting that differs between two resolved scenes."""
+    keys = []
+    for sec in sorted(set(a) | set(b)):
+        ta, tb = a.get(sec, {}), b.get(sec, {})
+        if not (isinstance(ta, dict) and isinstance(tb, dict)):
+            keys.append(sec)
+            continue
+        keys += [f"{sec}.{k}" for k in sorted(set(ta) | set(tb)) if ta.get(k) != tb.get(k)
+                 and not (sec == "load" and k == "levels") and sec != "study"]
+    return keys
+
+
 def parse_override(text: str) -> tuple[str, Any]:
     """'section.key=value' with a TOML value; bare words become strings."""
     if "=" not in text:
@@ -344,9 +398,18 @@ def load(path: str | Path, overrides: list[str] = ()) -> dict:
     if not path.is_file():
         raise SceneError(str(path), "scene file not found")
     try:
-        raw = tomllib.loads(path.read_text())
+        text = path.read_bytes().decode("utf-8")
+    except UnicodeDecodeError:
+        raise SceneError(str(path), "scene file is not UTF-8 text") from None
+    except OSError as err:
+        raise SceneError(str(path), f"cannot read the scene file ({err.strerror})") from None
+    try:
+        raw = tomllib.loads(text)
     except tomllib.TOMLDecodeError as err:
         raise SceneError(str(path), f"not valid TOML: {err}") from None
+    if not raw:
+        raise SceneError(str(path), "scene file is empty: it must at least give "
+                         "[geometry] type")
     return resolve(apply_overrides(raw, list(overrides)))
 
 

@@ -13,6 +13,9 @@ import scipy.sparse.linalg
 from petsc4py import PETSc
 
 
+V0_SEED = 20261216      # seed of the Lanczos start vector (results must not depend on history)
+
+
 class InertiaCounter:
     """Counts negative eigenvalues of a matrix with a reusable MUMPS Cholesky (LDL^T) solver."""
 
@@ -71,11 +74,15 @@ def lowest_modes(A: PETSc.Mat, free: np.ndarray, k: int = 1, negative: int | Non
     else:
         scale = abs(K.diagonal()).max()
         sigma = -1e-12 * scale
+        # a fixed start vector: ARPACK's own random one depends on how many solves the
+        # process made before, so a resumed run would see other eigenvector signs and round-off
+        v0 = np.random.default_rng(V0_SEED).standard_normal(n)
         if negative:
             vals, vecs = scipy.sparse.linalg.eigsh(K.tocsc(), k=min(negative + k, n - 1),
-                                                   sigma=sigma, which="LM")
+                                                   sigma=sigma, which="LM", v0=v0)
         else:
-            vals, vecs = scipy.sparse.linalg.eigsh(K.tocsc(), k=k, sigma=sigma, which="LA")
+            vals, vecs = scipy.sparse.linalg.eigsh(K.tocsc(), k=k, sigma=sigma, which="LA",
+                                                   v0=v0)
         order = np.argsort(vals)[:k]
         vals, vecs = vals[order], vecs[:, order]
     full = np.zeros((A.getSize()[0], len(vals)))

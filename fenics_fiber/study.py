@@ -11,7 +11,6 @@ in study.json and the others still run. Serial and parallel runs compute the sam
 from __future__ import annotations
 
 import copy
-import json
 import resource
 import time
 import traceback
@@ -22,11 +21,11 @@ import numpy as np
 from mpi4py import MPI
 
 from . import network_run
-from .io import results_document, write_json
+from .files import DamagedFile, read_json, verify, write_json
+from .io import results_document
 from .run_metrics import evaluate_run
-from .scene import fingerprint
-
-STUDY_FORMAT = "fenics_fiber.study/1"
+from .scene import run_identity
+from .study_files import STUDY_FORMAT
 
 
 def seed_scene(scene: dict, seed: int) -> dict:
@@ -36,14 +35,20 @@ def seed_scene(scene: dict, seed: int) -> dict:
 
 
 def _finished(run_dir: Path, scene: dict) -> bool:
-    """A seed is finished when its results (same scene, no error) and metrics are on disk."""
+    """A seed is finished when its results (the same run: identity and levels; no error) and
+    its metrics are on disk and verify."""
     try:
-        doc = json.loads((run_dir / "results.json").read_text())
-    except (OSError, ValueError):
+        doc = read_json(run_dir / "results.json", "results")
+        read_json(run_dir / "metrics.json", "metrics")
+        if not (doc.get("identity") == run_identity(scene) and doc.get("error") is None
+                and doc["scene"]["load"]["levels"] == scene["load"]["levels"]):
+            return False
+        verify(run_dir / "fibers.npz", doc["files"]["fibers.npz"], "fiber geometry")
+        for st in doc["states"]:
+            verify(run_dir / st["state_file"], st["state_sha256"], "state")
+    except DamagedFile:
         return False
-    same = (fingerprint(doc["scene"]) == fingerprint(scene)
-            and doc["scene"]["load"]["levels"] == scene["load"]["levels"])
-    return same and doc.get("error") is None and (run_dir / "metrics.json").exists()
+    return True
 
 
 def run_one(scene: dict, scene_file: str, overrides: list, run_dir: Path, progress,
@@ -65,6 +70,7 @@ def run_one(scene: dict, scene_file: str, overrides: list, run_dir: Path, progre
     result = network_run.run(scene, run_dir, MPI.COMM_SELF,
                              progress=lambda line: progress(f"seed {seed}: {line.strip()}"))
     doc = results_document(scene, scene_file, overrides, result, time.perf_counter() - t0)
+    doc["identity"] = run_identity(scene)
     # cumulative within the rank's process: the largest of the seeds it has run so far
     doc["timing"]["peak_rss_mib"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     write_json(run_dir / "results.json", doc)
@@ -101,13 +107,27 @@ def run_study(scene: dict, scene_file: str, overrides: list, out: Path,
     if rank != 0:
         return None
     doc = aggregate(out, scene, [s for r in reports for s in r["seeds"]])
-    doc["timing"] = {"wall_s": max(r["wall_s"] for r in reports), "ranks": size,
-                     "note": "this invocation only (a rerun skips finished seeds); each seed's "
-                             "own solve time is in provenance[seed].timing.total",
-                     "per_rank_s": [r["wall_s"] for r in reports],
-                     "peak_rss_mib": max(r["peak_rss_mib"] for r in reports)}
+    this = {"wall_s": max(r["wall_s"] for r in reports), "ranks": size,
+            "per_rank_s": [r["wall_s"] for r in reports],
+            "peak_rss_mib": max(r["peak_rss_mib"] for r in reports),
+            "seeds_run": sorted(s["seed"] for r in reports for s in r["seeds"]
+                                if not s.get("skipped"))}
+    doc["invocations"] = _earlier_invocations(out) + [this]
+    doc["timing"] = {"wall_s": sum(i["wall_s"] for i in doc["invocations"]), "ranks": size,
+                     "note": "summed over the invocations listed in `invocations`; each "
+                             "seed's own solve time is in provenance[seed].timing.total",
+                     "peak_rss_mib": max(i["peak_rss_mib"] for i in doc["invocations"])}
     write_json(out / "study.json", doc)
     return doc
+
+
+def _earlier_invocations(out: Path) -> list:
+    """The invocations listed by an earlier study.json of this directory (none if it is
+    missing or fails its check)."""
+    try:
+        return read_json(out / "study.json", "study summary").get("invocations", [])
+    except DamagedFile:
+        return []
 
 
 def _stat(values: list) -> dict:
@@ -156,12 +176,14 @@ def aggregate(out: Path, scene: dict, seeds: list) -> dict:
     """study.json from the per-seed metrics files that exist (failed seeds are listed)."""
     metrics, provenance = {}, {}
     for s in sorted(seeds, key=lambda s: s["seed"]):
-        path = out / f"seed_{s['seed']}" / "metrics.json"
-        if path.exists():
-            metrics[s["seed"]] = json.loads(path.read_text())
-            res = json.loads((out / f"seed_{s['seed']}" / "results.json").read_text())
-            provenance[s["seed"]] = {"versions": res["versions"], "solver": res["solver"],
-                                     "error": res["error"], "timing": res["timing"]}
+        run_dir = out / f"seed_{s['seed']}"
+        if s["status"] != "complete" or not (run_dir / "metrics.json").exists():
+            continue
+        metrics[s["seed"]] = read_json(run_dir / "metrics.json", "metrics")
+        res = read_json(run_dir / "results.json", "results")
+        provenance[s["seed"]] = {"versions": res["versions"], "solver": res["solver"],
+                                 "error": res["error"], "timing": res["timing"],
+                                 "invocations": res.get("invocations", [])}
     levels = []
     for level in sorted(set(scene["load"]["levels"])):
         rows = [next(r for r in m["levels"] if abs(r["level"] - level) < 1e-9)
@@ -187,8 +209,9 @@ def aggregate(out: Path, scene: dict, seeds: list) -> dict:
 
 
 def _normalise_stiffness(levels: list):
-    """k / k_max with k_max = the largest |mean k| of the family (DESIGN.md's 'k / k_max',
-    which assumes some k > 0; the absolute value keeps the sign when every k is negative)."""
+    """k / k_max with k_max = the largest |mean k| of the family (docs/metrics.md: the paper's
+    'k / k_max' assumes some k > 0; the absolute value keeps the sign when every k is
+    negative)."""
     for phase in ("contracted", "recovered"):
         have = [lv[phase] for lv in levels if lv[phase] is not None and "k" in lv[phase]]
         for h in (have[0]["k"] if have else {}):

@@ -3,13 +3,13 @@
 Usage: python studies/reproduction_table.py STATIC_STUDY [DYNAMIC_STUDY] > table.md
 Each quantity is the mean +- standard error over the study's seeds; see docs/metrics.md.
 """
-import json
 import sys
 from pathlib import Path
 
 import numpy as np
 
 from fenics_fiber.io import lookup
+from fenics_fiber.study_files import read_study
 
 
 def arr(x):
@@ -18,7 +18,7 @@ def arr(x):
 
 class S:
     def __init__(self, d):
-        self.doc = json.loads((Path(d) / "study.json").read_text())
+        self.doc = read_study(Path(d))
         self.r = arr(self.doc["r"])
         self.levels = {round(lv["level"], 4): lv for lv in self.doc["levels"]}
 

@@ -45,7 +45,17 @@ def test_states_carry_the_certificate_and_observables(two_levels):
         steps = np.diff([s["eps_r"] for s in rec])
         assert np.all(steps < 0) and np.all(-steps <= 0.02 + 1e-12)  # recorded every 2%
     assert max(s["excess_length_2Lf"] for s in contraction) > 1e-3   # contraction buckles
-    assert (out / "checkpoints" / "contraction_0.3000.npy").exists()
+
+
+def test_every_state_file_holds_its_own_state(two_levels):
+    # state files are named by their index in the branch: states 1e-6 apart in eps_r
+    # (near snaps) can never share one; each file reproduces its state's energy
+    r, out = two_levels
+    files = [s["state_file"] for s in r["states"]]
+    assert len(set(files)) == len(files)
+    for s in r["states"]:
+        with np.load(out / s["state_file"]) as f:
+            assert f["energy"].sum() == pytest.approx(s["energy"], rel=1e-9, abs=1e-25)
 
 
 def test_recovery_summary_reports_the_return(two_levels):
@@ -76,7 +86,7 @@ def test_rerun_skips_finished_branches(two_levels):
     lines = []
     s = scene.load(SCENES / "paper.toml", SMALL + ["load.levels=[0.1, 0.3]"])
     again = network_run.run(s, out, progress=lines.append)
-    assert sum("skipped" in line for line in lines) == 3
+    assert sum("reused" in line for line in lines) == 3
     assert len(again["states"]) == len(r["states"])
 
 
@@ -129,7 +139,7 @@ def test_tension_fractions_use_a_threshold(two_levels):
                for s in recovered)
 
 
-def test_killed_run_resumes_from_its_last_checkpoint(tmp_path):
+def test_killed_run_resumes_from_its_last_mark(tmp_path):
     args = [sys.executable, "-m", "fenics_fiber.cli", "run", str(SCENES / "paper.toml"),
             *sum((["--set", o] for o in SMALL), []), "--set", "load.levels=[0.1, 0.2, 0.3]",
             "--set", "load.record_every=0.005"]
@@ -139,7 +149,7 @@ def test_killed_run_resumes_from_its_last_checkpoint(tmp_path):
     proc = subprocess.Popen(args + ["--out", str(cut)], cwd=ROOT, stdout=subprocess.DEVNULL,
                             stderr=subprocess.DEVNULL)
     import time
-    partial = cut / "branches" / "contraction.json"      # written after the 0.1 checkpoint
+    partial = cut / "branches" / "contraction.json"      # written at the first load mark
     while not partial.exists() and proc.poll() is None:
         time.sleep(0.02)
     proc.kill()
@@ -147,7 +157,7 @@ def test_killed_run_resumes_from_its_last_checkpoint(tmp_path):
     assert proc.returncode == -9, "the run ended before it could be interrupted"
     assert json.loads(partial.read_text())["status"] == "partial"
     p = subprocess.run(args + ["--out", str(cut)], capture_output=True, text=True, cwd=ROOT)
-    assert p.returncode == 0 and "resuming from the checkpoint" in p.stdout
+    assert p.returncode == 0 and "contraction: resuming at" in p.stdout
     a = json.loads((whole / "results.json").read_text())["states"]
     b = json.loads((cut / "results.json").read_text())["states"]
     assert len(a) == len(b)

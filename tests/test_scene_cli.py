@@ -13,13 +13,13 @@ CLI = [sys.executable, "-m", "fenics_fiber.cli"]
 
 
 @pytest.mark.parametrize("override,key,words", [
-    ("material.EI=-1", "material.EI", "> 0"),
-    ("geometry.elements=0", "geometry.elements", ">= 1"),
+    ("material.EI=-1", "material.EI", "[1e-09, 1e+09]"),
+    ("geometry.elements=0", "geometry.elements", "[1, 100000]"),
     ("geometry.elements=2.5", "geometry.elements", "integer"),
     ("load.alpha='ten'", "load.alpha", "number"),
     ("load.direction=[0, 0]", "load.direction", "not both zero"),
     ("model.kinematics='cubic'", "model.kinematics", "nonlinear, linear"),
-    ("solver.rtol=1.5", "solver.rtol", "(0, 1)"),
+    ("solver.rtol=1.5", "solver.rtol", "(0, 0.1]"),
     ("material.EAA=1", "material.EAA", "unknown key"),
     ("physics.x=1", "physics", "unknown section"),
     ("solver.stability=1", "solver.stability", "bool"),
