@@ -22,6 +22,10 @@ MEMORY_PER_DOF = 20 * 2**10
 STATES_PER_MARK = 1.5
 
 
+class DiskError(RuntimeError):
+    """The output directory has too little free space; str() is one line naming it."""
+
+
 def _size(n: float) -> str:
     for unit in ("B", "KiB", "MiB", "GiB", "TiB", "PiB"):
         if n < 1024 or unit == "PiB":
@@ -93,7 +97,6 @@ def check(scene: dict, out: Path, runs: int = 1, parallel: int = 1):
     disk = est["disk_bytes"] * runs
     free = shutil.disk_usage(out).free
     if disk > free:
-        raise SceneError("load.record_every / load.levels" if memory < 0.01 * have else keys,
-                         f"this run writes an estimated {_size(disk)} ({load_marks(scene):.3g} "
-                         f"load marks x {runs} network(s)); {out} has {_size(free)} free "
-                         "(--set output.xdmf=false halves it)")
+        raise DiskError(f"--out {out}: this run writes an estimated {_size(disk)} "
+                        f"({load_marks(scene):.3g} load marks x {runs} network(s)) and "
+                        f"{_size(free)} is free (--set output.xdmf=false halves it)")

@@ -6,12 +6,14 @@ that could not pass a load level writes its results (with every converged state)
 from __future__ import annotations
 
 import argparse
+import errno
 import sys
 import time
 from pathlib import Path
 
 from . import __version__
 from .branch_store import RunConflict
+from .budget import DiskError
 from .files import DamagedFile
 from .network import NetworkError
 from .scene import SceneError
@@ -153,7 +155,7 @@ def study_command(scene_path: str, overrides: list[str], out: str,
             else:
                 budget.check(resolved, out_dir, runs=len(seeds),
                              parallel=min(comm.size, len(seeds)))
-        except (OutputError, SceneError, StudyError) as err:
+        except (OutputError, SceneError, StudyError, budget.DiskError) as err:
             problem = str(err)
     problem = comm.bcast(problem, root=0)
     if problem is not None:
@@ -203,12 +205,14 @@ def main(argv: list[str] | None = None) -> int:
         if args.command == "figures":
             return figures_command(args.study_dir)
         return run_command(args.scene, args.set, args.out)
-    except (SceneError, NetworkError, OutputError, RunConflict, DamagedFile,
-            StudyError) as err:
+    except (SceneError, NetworkError, OutputError, RunConflict, DamagedFile, StudyError,
+            DiskError) as err:
         return _error(str(err))
     except OSError as err:                 # a full disk, a directory that went away, ...
         where = f"{err.filename}: " if err.filename else ""
-        return _error(f"{where}{err.strerror or err}")
+        hint = ("; free some space and rerun the same command: finished work is kept"
+                if err.errno == errno.ENOSPC else "")
+        return _error(f"{where}{err.strerror or err}{hint}")
     except MemoryError:
         return _error("out of memory (the run is larger than this machine; see README, "
                       "known limits)")

@@ -268,9 +268,9 @@ class NetworkProgram:
         self.scene, self.out, self.progress = scene, Path(out), progress
         self.t_start = time.perf_counter()
         self.levels = sorted(scene["load"]["levels"])
+        self.model = NetworkModel(scene, comm)    # a bad network fails before DIR is claimed
         self.store = BranchStore(self.out, run_identity(scene), scene, progress)
         self.store.claim()
-        self.model = NetworkModel(scene, comm)
         save_network(self.model.net, self.out / "network.geom.json", scene["network"])
         if scene["output"]["xdmf"]:
             (self.out / "xdmf").mkdir(exist_ok=True)

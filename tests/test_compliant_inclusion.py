@@ -4,6 +4,7 @@ import pytest
 
 from conftest import SCENES
 from fenics_fiber import network_run, scene
+from fenics_fiber.files import load_arrays
 
 BASE = ["network.domain_size=10", "network.seed=1", "load.levels=[0.2]", "load.recovery=false",
         "output.xdmf=false"]
@@ -13,7 +14,9 @@ def contracted(tmp_path, name, *sets):
     s = scene.load(SCENES / "paper.toml", BASE + list(sets))
     (tmp_path / name).mkdir()
     r = network_run.run(s, tmp_path / name, progress=lambda *a: None)
-    return np.load(tmp_path / name / "checkpoints" / "contraction_0.2000.npy"), r
+    last = r["states"][-1]
+    assert last["eps_r"] == pytest.approx(0.2)
+    return load_arrays(tmp_path / name / last["state_file"], last["state_sha256"])["w"], r
 
 
 def test_converges_to_rigid_limit_as_one_over_stiffness(tmp_path):

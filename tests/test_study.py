@@ -128,7 +128,9 @@ def test_figures_from_the_study_files(serial, tmp_path):
     from fenics_fiber.figures import Study
     st = Study(copy)
     top = st.levels[-1]
-    for path in ("recovered.chi_normalised.2.0", "recovered.psi2.region_total.0.5",
+    # the recovered chi is round-off, so its ratio is undefined, not a number
+    assert st.get(top, "recovered.chi_normalised.2.0") is None
+    for path in ("recovered.chi.2.0", "recovered.psi2.region_total.0.5",
                  "contracted.dSdr_r.2.0", "recovered.rho.1.0", "contracted.psi1.profile"):
         assert st.get(top, path) is not None, path
     assert st.get(top, "recovered.no_such_metric.2.0") is None

@@ -1,0 +1,230 @@
+"""Bad input of every kind: exit 2, one line on stderr naming the key or file, no traceback,
+and nothing written that a later run would read as valid."""
+import json
+import os
+import subprocess
+import sys
+
+import pytest
+
+from conftest import ROOT, SCENES
+from fenics_fiber.files import write_json
+
+PAPER = str(SCENES / "paper.toml")
+SMALL = ["--set", "network.domain_size=8", "--set", "load.levels=[0.2]",
+         "--set", "output.xdmf=false"]
+
+
+def cli(*args, cwd=ROOT):
+    return subprocess.run([sys.executable, "-m", "fenics_fiber.cli", *map(str, args)],
+                          capture_output=True, text=True, cwd=cwd)
+
+
+def refused(p, *words, running=False):
+    """Exit 2 and exactly one line on stderr containing every word; no traceback. A run
+    that had started (`running`) may have printed its per-state progress lines before."""
+    lines = p.stderr.strip().splitlines()
+    if running:
+        assert not any("HDF5" in line or "Error" in line for line in lines), p.stderr[-1500:]
+        lines = [line for line in lines if "Newton iterations" not in line]
+    assert p.returncode == 2, (p.returncode, p.stderr[-1500:])
+    assert len(lines) == 1 and lines[0].startswith("fenics-fiber: error:"), p.stderr[-1500:]
+    assert "Traceback" not in p.stderr + p.stdout
+    for w in words:
+        assert w in lines[0], (w, lines[0])
+    return lines[0]
+
+
+# -- scene files ---------------------------------------------------------------------------
+def test_scene_not_utf8(tmp_path):
+    bad = tmp_path / "latin1.toml"
+    bad.write_bytes("[scene]\nname = 'caf\xe9'\n".encode("latin-1"))
+    refused(cli("run", bad, "--out", tmp_path / "o"), str(bad), "UTF-8")
+    assert not (tmp_path / "o").exists()
+
+
+def test_scene_is_a_directory(tmp_path):
+    refused(cli("run", tmp_path, "--out", tmp_path / "o"), str(tmp_path))
+
+
+@pytest.mark.skipif(os.geteuid() == 0, reason="root reads files without permission")
+def test_scene_unreadable(tmp_path):
+    bad = tmp_path / "secret.toml"
+    bad.write_text("[geometry]\ntype = 'straight'\n")
+    bad.chmod(0)
+    refused(cli("run", bad, "--out", tmp_path / "o"), str(bad), "cannot read")
+
+
+def test_empty_scene_is_refused(tmp_path):
+    empty = tmp_path / "empty.toml"
+    empty.write_text("# nothing but a comment\n")
+    refused(cli("run", empty, "--out", tmp_path / "o"), str(empty), "empty")
+    assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.parametrize("override,key", [
+    ("network.domain_size=inf", "network.domain_size"),
+    ("network.domain_size=1e6", "network.domain_size"),
+    ("network.valency=[1e308, 1e308]", "network.valency"),
+    ("material.EA=1e308", "material.EA"),
+    ("load.record_every=1e-9", "load.record_every"),
+    ("geometry.angle=nan", "geometry.angle"),
+    ("load.imperfection=inf", "load.imperfection"),
+    ("network.anneal_temperature=inf", "network.anneal_temperature"),
+    ("solver.displacement_tol=inf", "solver.displacement_tol"),
+    ("solver.displacement_tol=1e-2", "solver.displacement_tol"),
+    ("solver.residual_tol=1", "solver.residual_tol"),
+    ("solver.critical_tolerance=0.5", "solver.critical_tolerance"),
+    ("load.levels=[0.3, 0.30000001]", "load.levels"),
+    ("load.levels=[0.3, 0.3]", "load.levels"),
+    ("network.seed=-1", "network.seed"),
+    ("network.fiber_length=2", "network.fiber_length"),
+    (("dynamics.time_step=1e-6", "solver.path='dynamic'"), "dynamics.time_step"),
+])
+def test_values_out_of_range(tmp_path, override, key):
+    sets = sum((["--set", o] for o in ([override] if isinstance(override, str)
+                                          else override)), [])
+    refused(cli("run", PAPER, *sets, "--out", tmp_path / "o"), f"'{key}'")
+    assert not (tmp_path / "o").exists()
+
+
+def test_run_larger_than_the_machine_is_refused_with_its_estimate(tmp_path):
+    line = refused(cli("run", PAPER, "--set", "network.domain_size=400",
+                       "--set", "network.density=20", "--out", tmp_path / "o"),
+                   "network.domain_size", "memory")
+    assert "dofs" in line
+
+
+# -- output directories ----------------------------------------------------------------------
+@pytest.mark.parametrize("command", ["run", "network", "study"])
+def test_out_is_a_file_or_under_one(tmp_path, command):
+    f = tmp_path / "file"
+    f.write_text("x")
+    refused(cli(command, PAPER, *SMALL, "--out", f), str(f), "not a directory")
+    refused(cli(command, PAPER, *SMALL, "--out", f / "sub"), str(f / "sub"), "cannot write")
+    assert f.read_text() == "x"
+
+
+def _mount_tmpfs(path, options):
+    path.mkdir()
+    p = subprocess.run(["mount", "-t", "tmpfs", "-o", options, "tmpfs", str(path)],
+                       capture_output=True)
+    if p.returncode != 0:
+        pytest.skip("cannot mount a tmpfs here (needs root)")
+
+
+@pytest.fixture
+def readonly_dir(tmp_path):
+    d = tmp_path / "ro"
+    _mount_tmpfs(d, "ro,size=1m")
+    yield d
+    subprocess.run(["umount", str(d)])
+
+
+@pytest.mark.parametrize("command", ["run", "network", "study"])
+def test_out_read_only(readonly_dir, command):
+    refused(cli(command, PAPER, *SMALL, "--out", readonly_dir / "o"), str(readonly_dir / "o"),
+            "Read-only")
+
+
+@pytest.fixture
+def tiny_disk(tmp_path):
+    d = tmp_path / "tiny"
+    _mount_tmpfs(d, "size=2m")
+    yield d
+    subprocess.run(["umount", str(d)])
+
+
+def test_too_little_disk_is_refused_before_the_run(tiny_disk):
+    out = tiny_disk / "o"
+    refused(cli("run", PAPER, "--set", "network.domain_size=8",
+                "--set", "load.levels=[0.2, 0.4]", "--out", out), str(out), "free")
+    assert not (out / "run.json").exists()
+
+
+def test_disk_that_fills_during_the_run(tiny_disk):
+    # the estimate is bypassed, so the disk really fills: one line, then a rerun elsewhere
+    # is unaffected and nothing half-written is left to be read back
+    script = ("import sys; from fenics_fiber import budget, cli; "
+              "budget.check = lambda *a, **k: None; sys.exit(cli.main(sys.argv[1:]))")
+    out = tiny_disk / "o"
+    p = subprocess.run([sys.executable, "-c", script, "run", PAPER,
+                        "--set", "network.domain_size=8", "--set", "load.levels=[0.2, 0.4]",
+                        "--out", str(out)], capture_output=True, text=True, cwd=ROOT)
+    refused(p, "No space left on device", "rerun", running=True)
+    assert not list(out.rglob("*.tmp*"))
+    assert not (out / "results.json").exists()
+
+
+# -- figures and study directories -------------------------------------------------------------
+def test_figures_on_what_is_not_a_study(tmp_path):
+    refused(cli("figures", tmp_path / "missing"), "missing", "not a directory")
+    refused(cli("figures", tmp_path), str(tmp_path), "no study.json")
+    f = tmp_path / "file"
+    f.write_text("x")
+    refused(cli("figures", f), str(f), "not a directory")
+    run_dir = tmp_path / "run"
+    run_dir.mkdir()
+    (run_dir / "results.json").write_text("{}")
+    refused(cli("figures", run_dir), "single run")
+    assert not (run_dir / "figures").exists() and not (tmp_path / "figures").exists()
+
+
+def test_figures_on_a_damaged_or_foreign_study_json(tmp_path):
+    (tmp_path / "study.json").write_text('{"format": "fenics_fiber.study/1", "lev')
+    refused(cli("figures", tmp_path), "study.json", "not complete JSON")
+    (tmp_path / "study.json").write_text(json.dumps({"format": "something/else", "r": []}))
+    refused(cli("figures", tmp_path), "study.json", "no checksum")
+    write_json(tmp_path / "study.json", {"format": "something/else"})
+    refused(cli("figures", tmp_path), "study.json", "not a fenics_fiber.study/1")
+    doc = json.loads((tmp_path / "study.json").read_text())
+    doc["format"] = "fenics_fiber.study/1"          # edited by hand: the checksum fails
+    (tmp_path / "study.json").write_text(json.dumps(doc))
+    refused(cli("figures", tmp_path), "study.json", "checksum")
+    assert not (tmp_path / "figures").exists()
+
+
+def test_figures_of_a_study_with_no_finished_seed(tmp_path):
+    write_json(tmp_path / "study.json", {"format": "fenics_fiber.study/1",
+                                         "completed_seeds": [], "levels": [], "r": []})
+    refused(cli("figures", tmp_path), "no seed", "nothing to draw")
+    assert not (tmp_path / "figures").exists()
+
+
+@pytest.mark.parametrize("kind", ["empty", "run"])
+def test_metrics_only_where_there_is_no_study(tmp_path, kind):
+    if kind == "run":
+        (tmp_path / "results.json").write_text("{}")
+    refused(cli("study", PAPER, "--metrics-only", "--out", tmp_path), str(tmp_path),
+            "--metrics-only")
+    assert not (tmp_path / "study.json").exists()
+
+
+# -- network files -------------------------------------------------------------------------------
+GOOD = {"format": "fenics_fiber.network/1", "nodes": [[0, 0], [1, 0], [2, 0], [3, 1]],
+        "segments": [[0, 1], [1, 2], [2, 3]], "domain_size": 8.0}
+
+
+@pytest.mark.parametrize("content,words", [
+    ("not json at all", "not a readable JSON"),
+    ("", "not a readable JSON"),
+    ("[1, 2, 3]", "not a fenics_fiber.network/1"),
+    ('"a string"', "not a fenics_fiber.network/1"),
+    (dict(GOOD, format=None), "not a fenics_fiber.network/1"),
+    ({k: v for k, v in GOOD.items() if k != "segments"}, "has no 'segments'"),
+    (dict(GOOD, nodes=[[0, 0, 0], [1, 0, 0]]), "list of pairs"),
+    (dict(GOOD, segments=[[0, 1], [1, 9]]), "node indices 0..3"),
+    (dict(GOOD, segments=[[0, 1], [-1, 2]]), "node indices 0..3"),
+    (dict(GOOD, segments=[[0, 0.5], [1, 2]]), "integers"),
+    (dict(GOOD, segments=[[0, 1], [2, 2]]), "self-loop"),
+    (dict(GOOD, nodes=[[0, 0], [float("nan"), 0], [2, 0], [3, 1]]), "non-finite"),
+    (dict(GOOD, domain_size=-5), "domain_size"),
+    (dict(GOOD, attachment=[0.5]), "attachment"),
+])
+def test_bad_network_file(tmp_path, content, words):
+    path = tmp_path / "net.geom.json"
+    path.write_text(content if isinstance(content, str) else json.dumps(content))
+    out = tmp_path / "o"
+    refused(cli("run", PAPER, "--set", f"network.file='{path}'", "--out", out), str(path),
+            words)
+    assert not (out / "run.json").exists()
