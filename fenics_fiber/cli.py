@@ -189,6 +189,8 @@ def _quiet():
     logging.getLogger().addFilter(lambda record: record.levelno >= logging.WARNING)
     import dolfinx.log
     dolfinx.log.set_log_level(dolfinx.log.LogLevel.ERROR)
+    from .io import silence_hdf5_errors
+    silence_hdf5_errors()
 
 
 def main(argv: list[str] | None = None) -> int:

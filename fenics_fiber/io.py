@@ -1,7 +1,11 @@
 """Outputs: XDMF time series of the beam state and the results.json document."""
 from __future__ import annotations
 
+import ctypes
+import errno
 import json
+import os
+import shutil
 from pathlib import Path
 
 import dolfinx.fem
@@ -11,6 +15,8 @@ import ufl
 
 from . import compat
 from .files import write_json
+
+FULL_DISK_BYTES = 1 << 20     # less free space than this after a failed write: the disk is full
 
 
 class BeamXDMF:
@@ -26,6 +32,7 @@ class BeamXDMF:
     def __init__(self, path: Path, mesh, forms, cell_fields: dict | None = None):
         """cell_fields: name -> callable returning one value per local cell (DG0 output)."""
         self.mesh = mesh
+        self.path = Path(path)
         self.file = compat.xdmf_file(mesh.comm, path, "w")
         self.file.write_mesh(mesh)
         self.u = dolfinx.fem.Function(compat.function_space(mesh, "Lagrange", 1, (2,)), name="u")
@@ -43,6 +50,14 @@ class BeamXDMF:
                        for name, fn in (cell_fields or {}).items()}
 
     def write(self, t: float):
+        """Append the current state at time t; a failed HDF5 write is an OSError naming the
+        file (ENOSPC when the disk is full)."""
+        try:
+            self._write(t)
+        except RuntimeError as err:
+            raise _write_error(self.path, err) from None
+
+    def _write(self, t: float):
         compat.interpolate_expression(self.u, self._u_expr)
         compat.interpolate_expression(self.theta, self._theta_expr)
         integral = dolfinx.fem.petsc.assemble_vector(self._N_form)
@@ -54,7 +69,31 @@ class BeamXDMF:
             self.file.write_function(f, t)
 
     def close(self):
-        self.file.close()
+        try:
+            self.file.close()
+        except RuntimeError as err:
+            raise _write_error(self.path, err) from None
+
+
+def _write_error(path: Path, err: RuntimeError) -> OSError:
+    h5 = Path(path).with_suffix(".h5")
+    full = shutil.disk_usage(h5.parent).free < FULL_DISK_BYTES
+    return OSError(errno.ENOSPC if full else errno.EIO,
+                   os.strerror(errno.ENOSPC) if full else f"HDF5 write failed ({err})", str(h5))
+
+
+def silence_hdf5_errors():
+    """Stop the HDF5 C library (the one dolfinx loaded) from printing its error stack to
+    stderr: a failed write reaches the user as one line (BeamXDMF.write), not ~20 lines of
+    diagnostics."""
+    with open("/proc/self/maps") as maps:
+        libs = {line.split()[-1] for line in maps if "libhdf5" in line and ".so" in line
+                and "_hl" not in line}
+    for lib in libs:
+        try:
+            ctypes.CDLL(lib).H5Eset_auto2(ctypes.c_int64(0), None, None)   # H5E_DEFAULT
+        except (OSError, AttributeError):
+            pass
 
 
 def results_document(scene: dict, scene_file: str, overrides: list, result: dict,

@@ -401,7 +401,8 @@ class NetworkProgram:
         self.store.finish(self.timing["total"])
         dofs = self.model.forms.V.dofmap.index_map.size_global * 3
         solver = Stats.total([r["solver"] for r in records if "solver" in r]).summary(dofs)
-        return {"effects": effects, "timing": self.timing, "solver": solver,
+        return {"identity": self.store.identity, "effects": effects, "timing": self.timing,
+                "solver": solver,
                 "invocations": self.store.invocations, "files": self.files,
                 "states": [st for r in records for st in r["states"]], "recoveries": summary,
                 "branches": [{k: r.get(k) for k in ("name", "status", "level", "error",

@@ -34,21 +34,25 @@ def seed_scene(scene: dict, seed: int) -> dict:
     return s
 
 
-def _finished(run_dir: Path, scene: dict) -> bool:
-    """A seed is finished when its results (the same run: identity and levels; no error) and
-    its metrics are on disk and verify."""
+def unfinished(run_dir: Path, scene: dict, metrics: bool = True) -> str | None:
+    """Why a seed is not finished, or None when it is: its results (the same run: identity
+    and levels, no error), its saved states and (if `metrics`) its metrics.json are on disk
+    and verify."""
     try:
         doc = read_json(run_dir / "results.json", "results")
-        read_json(run_dir / "metrics.json", "metrics")
-        if not (doc.get("identity") == run_identity(scene) and doc.get("error") is None
-                and doc["scene"]["load"]["levels"] == scene["load"]["levels"]):
-            return False
+        if doc.get("identity") != run_identity(scene) or \
+                doc["scene"]["load"]["levels"] != scene["load"]["levels"]:
+            return "its results are of another scene or other levels"
+        if doc.get("error") is not None:
+            return f"its run stopped: {doc['error']['message']}"
         verify(run_dir / "fibers.npz", doc["files"]["fibers.npz"], "fiber geometry")
         for st in doc["states"]:
             verify(run_dir / st["state_file"], st["state_sha256"], "state")
-    except DamagedFile:
-        return False
-    return True
+        if metrics:
+            read_json(run_dir / "metrics.json", "metrics")
+    except DamagedFile as err:
+        return str(err)
+    return None
 
 
 def run_one(scene: dict, scene_file: str, overrides: list, run_dir: Path, progress,
@@ -56,21 +60,23 @@ def run_one(scene: dict, scene_file: str, overrides: list, run_dir: Path, progre
     """One network's program and its metrics; returns {"seed", "status", ...}.
     metrics_only: recompute metrics.json from the saved states of a finished seed."""
     seed = scene["network"]["seed"]
-    if _finished(run_dir, scene):
-        if metrics_only:
-            evaluate_run(run_dir)
-        progress(f"seed {seed}: finished earlier, "
-                 + ("metrics recomputed" if metrics_only else "skipped"))
-        return {"seed": seed, "status": "complete", "skipped": True}
     if metrics_only:
-        progress(f"seed {seed}: not finished; no metrics")
-        return {"seed": seed, "status": "not_run", "error": {"message": "not run yet"}}
+        why = unfinished(run_dir, scene, metrics=False)
+        if why is not None:
+            (run_dir / "metrics.json").unlink(missing_ok=True)    # never keep stale metrics
+            progress(f"seed {seed}: not finished ({why}); no metrics")
+            return {"seed": seed, "status": "not_run", "error": {"message": why}}
+        evaluate_run(run_dir)
+        progress(f"seed {seed}: finished earlier, metrics recomputed")
+        return {"seed": seed, "status": "complete", "skipped": True}
+    if unfinished(run_dir, scene) is None:
+        progress(f"seed {seed}: finished earlier, skipped")
+        return {"seed": seed, "status": "complete", "skipped": True}
     run_dir.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
     result = network_run.run(scene, run_dir, MPI.COMM_SELF,
                              progress=lambda line: progress(f"seed {seed}: {line.strip()}"))
     doc = results_document(scene, scene_file, overrides, result, time.perf_counter() - t0)
-    doc["identity"] = run_identity(scene)
     # cumulative within the rank's process: the largest of the seeds it has run so far
     doc["timing"]["peak_rss_mib"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     write_json(run_dir / "results.json", doc)

@@ -142,18 +142,24 @@ def test_too_little_disk_is_refused_before_the_run(tiny_disk):
     assert not (out / "run.json").exists()
 
 
-def test_disk_that_fills_during_the_run(tiny_disk):
-    # the estimate is bypassed, so the disk really fills: one line, then a rerun elsewhere
-    # is unaffected and nothing half-written is left to be read back
+@pytest.mark.parametrize("size", ["300k", "2m"])      # fills in the XDMF / in a state file
+def test_disk_that_fills_during_the_run(tmp_path, size):
+    # the estimate is bypassed, so the disk really fills: one line (no HDF5 diagnostics),
+    # and nothing half-written is left to be read back
+    disk = tmp_path / "disk"
+    _mount_tmpfs(disk, f"size={size}")
     script = ("import sys; from fenics_fiber import budget, cli; "
               "budget.check = lambda *a, **k: None; sys.exit(cli.main(sys.argv[1:]))")
-    out = tiny_disk / "o"
+    out = disk / "o"
     p = subprocess.run([sys.executable, "-c", script, "run", PAPER,
                         "--set", "network.domain_size=8", "--set", "load.levels=[0.2, 0.4]",
                         "--out", str(out)], capture_output=True, text=True, cwd=ROOT)
-    refused(p, "No space left on device", "rerun", running=True)
-    assert not list(out.rglob("*.tmp*"))
-    assert not (out / "results.json").exists()
+    try:
+        refused(p, "No space left on device", "rerun", running=True)
+        assert not list(out.rglob("*.tmp*"))
+        assert not (out / "results.json").exists()
+    finally:
+        subprocess.run(["umount", str(disk)])
 
 
 # -- figures and study directories -------------------------------------------------------------

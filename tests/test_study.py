@@ -156,3 +156,58 @@ def test_a_failing_seed_is_reported_and_the_others_finish(tmp_path, monkeypatch)
     assert doc["seeds"]["1"]["status"] == "complete" and doc["completed_seeds"] == [1]
     assert doc["levels"][0]["n_seeds"]["recovered"] == 1
     assert any("seed 2: FAILED" in line for line in lines)
+
+
+def _state_of(copy, seed, phase):
+    doc = json.loads((copy / f"seed_{seed}" / "results.json").read_text())
+    return next(s for s in doc["states"] if s["phase"] == phase and s["eps_r"] > 0)
+
+
+def test_figures_refuse_a_missing_state_before_drawing(serial, tmp_path):
+    out, _ = serial
+    copy = tmp_path / "copy"
+    shutil.copytree(out, copy)
+    gone = _state_of(copy, 1, "contraction")["state_file"]
+    (copy / "seed_1" / gone).unlink()
+    r = subprocess.run(CLI + ["figures", str(copy)], capture_output=True, text=True, cwd=ROOT)
+    assert r.returncode == 2 and gone in r.stderr and "missing" in r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1 and "Traceback" not in r.stderr
+    assert not (copy / "figures").exists()
+
+
+def test_metrics_only_names_a_damaged_state_and_keeps_no_stale_metrics(serial, tmp_path):
+    out, _ = serial
+    copy = tmp_path / "copy"
+    shutil.copytree(out, copy)
+    victim = copy / "seed_2" / _state_of(copy, 2, "recovery")["state_file"]
+    victim.write_bytes(victim.read_bytes()[:-100])
+    r = subprocess.run(CLI + ["study", str(SCENES / "paper.toml"), "--metrics-only", "--out",
+                              str(copy)] + sum((["--set", o] for o in SMALL), []),
+                       capture_output=True, text=True, cwd=ROOT, env=ENV_BEFORE_MPI)
+    assert r.returncode == 3 and str(victim.relative_to(copy / "seed_2")) in r.stdout
+    assert "FAILED seeds: 2" in r.stdout and "Traceback" not in r.stdout + r.stderr
+    assert not (copy / "seed_2" / "metrics.json").exists()
+    doc = json.loads((copy / "study.json").read_text())
+    assert doc["completed_seeds"] == [1]
+    # the rerun recomputes the damaged branch from its last good mark: the same numbers again
+    r = study(copy)
+    assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-2000:]
+    np.testing.assert_array_equal(numbers(json.loads((copy / "study.json").read_text())),
+                                  numbers(json.loads((out / "study.json").read_text())))
+
+
+def test_truncated_seed_results_are_rerun_from_the_branches(serial, tmp_path):
+    out, _ = serial
+    copy = tmp_path / "copy"
+    shutil.copytree(out, copy)
+    res = copy / "seed_1" / "results.json"
+    res.write_text(res.read_text()[:1000])
+    before = len(json.loads((copy / "study.json").read_text())["invocations"])
+    r = study(copy)
+    assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-2000:]
+    assert "seed 1: contraction: finished earlier, reused" in r.stdout
+    assert "seed 2: finished earlier, skipped" in r.stdout
+    a = json.loads((copy / "study.json").read_text())
+    np.testing.assert_array_equal(numbers(a), numbers(json.loads((out / "study.json")
+                                                                 .read_text())))
+    assert len(a["invocations"]) == before + 1           # each invocation listed
