@@ -17,9 +17,9 @@ from pathlib import Path
 
 import numpy as np
 
-from fenics_fiber.files import read_json
-from fenics_fiber.io import lookup
-from fenics_fiber.study_files import read_study
+from fenics_fiber.io.files import read_json
+from fenics_fiber.io.results import lookup
+from fenics_fiber.io.study_files import read_study
 
 ROOT = Path(__file__).resolve().parent.parent
 SEEDS = [1, 2]

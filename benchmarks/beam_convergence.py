@@ -20,7 +20,8 @@ CASES = {
 
 
 def measure(case, elements, quadrature):
-    from fenics_fiber import scene, single_beam
+    from fenics_fiber import scene
+    from fenics_fiber.experiment import single_beam
     from fenics_fiber.verification import elastica
     overrides, ref_name, ref_args = CASES[case]
     s = scene.load(ROOT / "scenes" / f"{case.split('_')[0]}.toml", overrides + [

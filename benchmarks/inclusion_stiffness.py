@@ -11,13 +11,14 @@ from pathlib import Path
 
 import numpy as np
 
-from fenics_fiber.files import load_arrays
+from fenics_fiber.io.files import load_arrays
 
 ROOT = Path(__file__).resolve().parent.parent
 
 
 def contract(sets, out):
-    from fenics_fiber import network_run, scene
+    from fenics_fiber import scene
+    from fenics_fiber.experiment import network_program as network_run
     s = scene.load(ROOT / "scenes" / "paper.toml", sets)
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()

@@ -41,7 +41,7 @@ def render(run: Path, level: float, window: float = 4.0):
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    from fenics_fiber.io import read_xdmf
+    from fenics_fiber.io.xdmf import read_xdmf
     c = read_xdmf(run / "xdmf" / "contraction.xdmf")
     r = read_xdmf(run / "xdmf" / f"recovery_{level:.4f}.xdmf")
     tc = min((t for t, _ in c["series"]["u"]), key=lambda t: abs(t - level))

@@ -11,13 +11,13 @@ import sys
 import time
 from pathlib import Path
 
-from . import __version__
-from .branch_store import RunConflict
-from .budget import DiskError
-from .files import DamagedFile
-from .network import NetworkError
-from .scene import SceneError
-from .study_files import StudyError
+from fenics_fiber import __version__
+from fenics_fiber.experiment.branch_store import RunConflict
+from fenics_fiber.experiment.budget import DiskError
+from fenics_fiber.io.files import DamagedFile
+from fenics_fiber.network.graph import NetworkError
+from fenics_fiber.scene import SceneError
+from fenics_fiber.io.study_files import StudyError
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -70,22 +70,22 @@ def output_dir(out: str) -> Path:
 
 
 def run_command(scene_path: str, overrides: list[str], out: str) -> int:
-    from . import budget
-    from . import scene as scene_mod
+    from fenics_fiber.experiment import budget
+    from fenics_fiber import scene as scene_mod
     resolved = scene_mod.load(scene_path, overrides)   # bad input fails before MPI starts
     out_dir = output_dir(out)
     budget.check(resolved, out_dir)
     _quiet()
-    from .io import results_document
-    from .files import write_json
+    from fenics_fiber.io.results import results_document
+    from fenics_fiber.io.files import write_json
     t0 = time.perf_counter()
     if resolved["geometry"]["type"] == "network":
-        from . import network_run
-        result = network_run.run(resolved, out_dir, progress=lambda line: print(line, flush=True),
+        from fenics_fiber.experiment import network_program
+        result = network_program.run(resolved, out_dir, progress=lambda line: print(line, flush=True),
                                  step_progress=lambda line: print(line, file=sys.stderr,
                                                                   flush=True))
     else:
-        from . import single_beam
+        from fenics_fiber.experiment import single_beam
         result = single_beam.run(resolved, out_dir)
     doc = results_document(resolved, scene_path, overrides, result, time.perf_counter() - t0)
     write_json(out_dir / "results.json", doc)
@@ -101,28 +101,30 @@ def run_command(scene_path: str, overrides: list[str], out: str) -> int:
 
 
 def network_command(scene_path: str, overrides: list[str], out: str, mesh: bool) -> int:
-    from . import scene as scene_mod
+    from fenics_fiber import scene as scene_mod
     resolved = scene_mod.load(scene_path, overrides)
     if resolved["geometry"]["type"] != "network":
         raise SceneError("geometry.type", "the network command needs geometry.type = 'network'",
                          resolved["geometry"]["type"])
-    from . import network, plots
-    from .files import write_json
-    from .io import save_network
+    from fenics_fiber.io.files import write_json
+    from fenics_fiber.network.cut import scene_network
+    from fenics_fiber.network.files import save_network
+    from fenics_fiber.network.plot import network_png
+    from fenics_fiber.network.statistics import statistics as network_statistics
     out_dir = output_dir(out)
     p = resolved["network"]
     timing = {}
     t0 = time.perf_counter()
-    net = network.scene_network(resolved)
+    net = scene_network(resolved)
     timing["generate"] = time.perf_counter() - t0
-    stats = network.statistics(net)
+    stats = network_statistics(net)
     save_network(net, out_dir / "network.geom.json", p)
     if mesh:
-        from .network_mesh import write_msh
+        from fenics_fiber.network.mesh import write_msh
         t0 = time.perf_counter()
         write_msh(net, out_dir / "network.msh", p["elements_per_segment"])
         timing["mesh"] = time.perf_counter() - t0
-    plots.network_png(net, out_dir / "network.png",
+    network_png(net, out_dir / "network.png",
                       f"seed {p['seed']}: {stats['n_segments']} segments, <z> = "
                       f"{stats['mean_connectivity']:.3f}, {stats['n_attachment_nodes']} "
                       f"attachment nodes")
@@ -136,15 +138,15 @@ def network_command(scene_path: str, overrides: list[str], out: str, mesh: bool)
 
 def study_command(scene_path: str, overrides: list[str], out: str,
                   metrics_only: bool = False) -> int:
-    from . import scene as scene_mod
+    from fenics_fiber import scene as scene_mod
     resolved = scene_mod.load(scene_path, overrides)
     if resolved["geometry"]["type"] != "network":
         raise SceneError("geometry.type", "the study command needs geometry.type = 'network'",
                          resolved["geometry"]["type"])
     from mpi4py import MPI
-    from . import budget
-    from .study import run_study
-    from .study_files import check_study_dir
+    from fenics_fiber.experiment import budget
+    from fenics_fiber.experiment.study import run_study
+    from fenics_fiber.io.study_files import check_study_dir
     comm, seeds = MPI.COMM_WORLD, resolved["study"]["seeds"]
     problem = None
     if comm.rank == 0:             # one rank checks, every rank stops on what it found
@@ -176,7 +178,7 @@ def study_command(scene_path: str, overrides: list[str], out: str,
 
 
 def figures_command(study_dir: str) -> int:
-    from .figures import draw_all
+    from fenics_fiber.analysis.figures import draw_all
     written = draw_all(Path(study_dir))
     print(f"figures: wrote {len(written)} files to {Path(study_dir) / 'figures'}")
     return 0
@@ -189,7 +191,7 @@ def _quiet():
     logging.getLogger().addFilter(lambda record: record.levelno >= logging.WARNING)
     import dolfinx.log
     dolfinx.log.set_log_level(dolfinx.log.LogLevel.ERROR)
-    from .io import silence_hdf5_errors
+    from fenics_fiber.io.xdmf import silence_hdf5_errors
     silence_hdf5_errors()
 
 
@@ -197,7 +199,7 @@ def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     try:
         if args.command == "scene-keys":
-            from .scene import reference_text
+            from fenics_fiber.scene import reference_text
             print(reference_text())
             return 0
         if args.command == "network":

@@ -8,8 +8,8 @@ from pathlib import Path
 
 import numpy as np
 
-from fenics_fiber.io import lookup
-from fenics_fiber.study_files import read_study
+from fenics_fiber.io.results import lookup
+from fenics_fiber.io.study_files import read_study
 
 
 def arr(x):

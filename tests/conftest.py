@@ -30,7 +30,8 @@ def _quiet_logs():
 @pytest.fixture
 def run_scene(tmp_path):
     """run_scene('cantilever', 'load.alpha=10', ...) -> results dict (in-process)."""
-    from fenics_fiber import scene, single_beam
+    from fenics_fiber import scene
+    from fenics_fiber.experiment import single_beam
 
     def run(name: str, *overrides: str, xdmf: bool = False):
         resolved = scene.load(SCENES / f"{name}.toml",

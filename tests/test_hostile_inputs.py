@@ -8,7 +8,7 @@ import sys
 import pytest
 
 from conftest import ROOT, SCENES
-from fenics_fiber.files import write_json
+from fenics_fiber.io.files import write_json
 
 PAPER = str(SCENES / "paper.toml")
 SMALL = ["--set", "network.domain_size=8", "--set", "load.levels=[0.2]",

@@ -59,7 +59,7 @@ def test_demo_renders_png_with_pyvista(tmp_path):
 
 def test_network_xdmf_and_fig3_demo(tmp_path):
     """Network XDMF carries excess length per fiber; the Fig. 3a-b demo renders from it."""
-    from fenics_fiber.io import read_xdmf
+    from fenics_fiber.io.xdmf import read_xdmf
     run = tmp_path / "run"
     p = subprocess.run([sys.executable, "-m", "fenics_fiber.cli", "run",
                         str(ROOT / "scenes" / "paper.toml"), "--set", "network.domain_size=10",

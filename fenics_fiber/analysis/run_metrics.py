@@ -1,0 +1,179 @@
+"""The memory metrics of one network run, from its saved states (DIR/metrics.json).
+
+Reads DIR/results.json (the states and their files) and DIR/fibers.npz; solves nothing. For
+each level: the contracted state (last contraction state at eps_r = level), the recovered
+state (last state of the recovery from that level) and the recovery path. Definitions in
+fenics_fiber.metrics and docs/metrics.md.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from fenics_fiber.analysis import metrics as m
+from fenics_fiber.io.files import DamagedFile, load_arrays, read_json, write_json
+
+REGIONS = (2.0, 1.0, 0.5)      # h, L_f
+R_MAX = 8.0                    # L_f: extent of the radial profiles
+XI_FLOOR = 1e-9                # L_f: total defects below this are round-off (k undefined)
+CHI_FLOOR = XI_FLOOR**2        # L_f^2: chi (a mean squared displacement) below is round-off
+
+
+class RunMetrics:
+    def __init__(self, run_dir: Path):
+        self.dir = Path(run_dir)
+        self.doc = read_json(self.dir / "results.json", "results")
+        if "states" not in self.doc or "files" not in self.doc:
+            raise DamagedFile(self.dir / "results.json", "not the results of a network run")
+        self.geo = m.FiberGeometry.from_arrays(load_arrays(
+            self.dir / "fibers.npz", self.doc["files"].get("fibers.npz"), "fiber geometry"))
+        g = self.geo
+        self.edges = m.bin_edges(R_MAX)
+        self.r = m.bin_centres(self.edges)
+        self.areas = m.annulus_areas(g.center, g.radius, 0.5 * g.domain_size, self.edges)
+        mp = self.doc["scene"]["metrics"]
+        self.threshold = (mp["tension_threshold"], mp["force_floor"])
+        self.region = {h: (g.seg_r >= 0) & (g.seg_r < h) for h in REGIONS}
+        near = g.sample_r < max(REGIONS) + m.KERNEL_CUT * m.BANDWIDTH + 1.0
+        self.near = near
+        self.ref_points = g.sample_X[near]
+        self.points_in = {h: (g.sample_r[near] >= 0) & (g.sample_r[near] < h) for h in REGIONS}
+        self._rho_ref = self._density(np.zeros_like(self.ref_points))
+
+    def _state(self, entry) -> m.FiberState:
+        return m.FiberState.from_arrays(load_arrays(self.dir / entry["state_file"],
+                                                    entry.get("state_sha256"), "state"))
+
+    def _density(self, u_near: np.ndarray) -> dict:
+        """Mean kernel density at the deformed positions of each region's points."""
+        pts = self.ref_points + u_near
+        widest = self.points_in[max(REGIONS)]
+        rho = m.kde_density(pts, self.geo.sample_weight[self.near], pts[widest])
+        return {h: float(rho[self.points_in[h][widest]].mean()) for h in REGIONS}
+
+    def _u_near(self, st: m.FiberState) -> np.ndarray:
+        return self.geo.sample_displacement(st.w)[self.near]
+
+    def describe(self, st: m.FiberState) -> dict:
+        """Per-state metrics that need no second state."""
+        g = self.geo
+        chord, mid = st.chords(g)
+        S_f = m.order_parameter(chord, mid, g.center)
+        S = m.binned_mean(S_f, g.seg_r, self.edges)
+        dS = m.gradient_magnitude(S, m.DR, g.fiber_length)
+        u_near = self._u_near(st)
+        rho = self._density(u_near)
+        return {
+            "S": S, "dSdr": dS,
+            "dSdr_r": {h: m.region_mean(dS, self.r, h) for h in REGIONS},
+            **self.force_fractions(st, REGIONS),
+            "rho": {h: rho[h] / self._rho_ref[h] for h in REGIONS},
+            "W": {h: float(st.energy[self.region[h]].sum()) for h in REGIONS},
+            "energy_total": float(st.energy.sum()),
+            "max_displacement": float(np.abs(u_near).max()),
+        }
+
+    def force_fractions(self, st: m.FiberState, regions) -> dict:
+        """Tension and compression fractions per region, with the stated force threshold."""
+        thr = m.force_threshold(st.N, *self.threshold)
+        L = self.geo.seg_length
+        return {"tension_fraction": {h: m.tension_fraction(st.N, L, self.region[h], thr)
+                                     for h in regions},
+                "compression_fraction": {h: m.tension_fraction(-st.N, L, self.region[h], thr)
+                                         for h in regions},
+                "force_threshold": thr}
+
+    def defects(self, xi: np.ndarray) -> dict:
+        """Areal density profile of per-fiber defects xi and its region sums and means."""
+        L_f = self.geo.fiber_length
+        psi = m.areal_density(xi, self.geo.seg_r, self.edges, self.areas, L_f)
+        return {"profile": psi,
+                "region_mean": {h: m.region_mean(psi, self.r, h) for h in REGIONS},
+                "region_total": {h: float(xi[self.region[h]].sum() / L_f) for h in REGIONS}}
+
+    def heterogeneity(self, u_near: np.ndarray, h: float) -> float:
+        g = self.geo
+        sel = self.points_in[h]
+        extent = g.radius + h
+        c = g.center
+
+        def inside(x):
+            d = np.hypot(*(x - c).T)
+            return (d >= g.radius) & (d < extent)
+        box = (c[0] - extent, c[0] + extent, c[1] - extent, c[1] + extent)
+        return m.heterogeneity(self.ref_points[sel], u_near[sel], inside, box)
+
+    def evaluate(self) -> dict:
+        states = self.doc["states"]
+        levels = sorted(set(self.doc["scene"]["load"]["levels"]))
+        reference = next(s for s in states if s["phase"] == "contraction")
+        ref = self._state(reference)
+        out = {"run": str(self.dir), "seed": self.doc["scene"]["network"]["seed"],
+               "regions": list(REGIONS), "r": self.r, "dr": m.DR,
+               "reference": self.describe(ref) | {"flagged": reference["flagged"]},
+               "levels": []}
+        for level in levels:
+            out["levels"].append(self._level(states, level, ref))
+        self._families(out)
+        return out
+
+    def _level(self, states, level, ref) -> dict:
+        contracted = [s for s in states if s["phase"] == "contraction"
+                      and abs(s["eps_r"] - level) < 1e-9 and s["level"] in (None, level)]
+        recovery = [s for s in states if s["phase"] == "recovery"
+                    and s["level"] is not None and abs(s["level"] - level) < 1e-9]
+        row = {"level": level, "contracted": None, "recovered": None, "recovery_path": []}
+        if not contracted:
+            return row
+        c_entry = contracted[-1]
+        c_state = self._state(c_entry)
+        xi1 = c_state.xi - ref.xi
+        row["contracted"] = self.describe(c_state) | {
+            "psi1": self.defects(xi1), "flagged": c_entry["flagged"]}
+        if not recovery or abs(recovery[-1]["eps_r"]) > 1e-9:
+            return row
+        for s in recovery:
+            st = self._state(s)
+            f = self.force_fractions(st, (2.0,))
+            row["recovery_path"].append({
+                "eps_r": s["eps_r"], "flagged": s["flagged"],
+                "dpsi_r": self.defects(st.xi - c_state.xi)["region_mean"][2.0],
+                "tension_fraction": f["tension_fraction"][2.0],
+                "compression_fraction": f["compression_fraction"][2.0]})
+        r_entry, r_state = recovery[-1], st                  # the last state of the path
+        u_perm = self._u_near(r_state)
+        row["recovered"] = self.describe(r_state) | {
+            "dpsi": self.defects(r_state.xi - c_state.xi),
+            "psi2": self.defects(r_state.xi - ref.xi),
+            "chi": {h: self.heterogeneity(u_perm, h) for h in REGIONS},
+            "flagged": r_entry["flagged"]}
+        return row
+
+    def _families(self, out):
+        """k along the contracted and the recovered families, chi / chi at the lowest level."""
+        rows = out["levels"]
+        for phase, key in (("contracted", "psi1"), ("recovered", "psi2")):
+            have = [r for r in rows if r[phase] is not None]
+            for h in REGIONS:
+                Xi = [r[phase][key]["region_total"][h] for r in have]
+                W = [r[phase]["W"][h] for r in have]
+                k = m.incremental_stiffness(Xi, W, XI_FLOOR)
+                for r, kv in zip(have, k):
+                    r[phase].setdefault("k", {})[h] = kv
+        have = [r for r in rows if r["recovered"] is not None]
+        if have:
+            for h in REGIONS:
+                chi0 = have[0]["recovered"]["chi"][h]
+                for r in have:
+                    chi = r["recovered"]["chi"][h]
+                    # a ratio of round-off is undefined, not a number
+                    r["recovered"].setdefault("chi_normalised", {})[h] = (
+                        chi / chi0 if chi0 > CHI_FLOOR and chi > CHI_FLOOR else None)
+
+
+def evaluate_run(run_dir: Path) -> dict:
+    """Compute and write DIR/metrics.json; returns it."""
+    path = Path(run_dir) / "metrics.json"
+    path.unlink(missing_ok=True)          # never leave stale metrics beside changed states
+    return write_json(path, RunMetrics(run_dir).evaluate())

@@ -1,0 +1,541 @@
+"""The paper's experiment on one network: contraction of the inclusion and recovery from each level.
+
+Rigid-inclusion limit: the attachment nodes follow u = -eps_r (X - c), theta = 0 (engineering
+radial strain eps_r); the outer boundary is free. The load parameter of the continuation is
+eps_r itself. One contraction path runs through all levels, through load marks every
+`load.record_every` and at every level; every recovery starts from the contraction's saved
+state at its level and runs back to eps_r = 0. A branch that cannot pass a load stops with
+its error and keeps its converged states; the other branches still run. Rerunning into the
+same DIR reuses, resumes or extends what is there and verified (fenics_fiber.branch_store).
+"""
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import dolfinx.fem
+import dolfinx.fem.petsc
+import numpy as np
+import ufl
+from mpi4py import MPI
+
+from fenics_fiber.model import beam
+from fenics_fiber import compat
+from fenics_fiber.network.cut import scene_network
+from fenics_fiber.network.statistics import statistics as network_statistics
+from fenics_fiber.experiment.branch_store import MARK_TOL, BranchStore, content_hash
+from fenics_fiber.solver.continuation import Continuation, ContinuationError, State, Stats
+from fenics_fiber.io.files import save_arrays
+from fenics_fiber.io.xdmf import BeamXDMF
+from fenics_fiber.network.files import save_network
+from fenics_fiber.network.mesh import ATTACHMENT_TAG, mesh_network
+from fenics_fiber.scene import LEVEL_DECIMALS, run_identity
+
+REGION = 2.0     # L_f: radial size of the region of interest for excess_length_2Lf
+
+
+class NetworkModel:
+    """Network, fiber mesh, beam forms and the rigid-inclusion Dirichlet data of a scene."""
+
+    def __init__(self, scene: dict, comm=MPI.COMM_WORLD):
+        p, inc = scene["network"], scene["inclusion"]
+        self.scene = scene
+        t0 = time.perf_counter()
+        self.net = scene_network(scene)
+        self.timing = {"generate": time.perf_counter() - t0}
+        t0 = time.perf_counter()
+        meshes = mesh_network(self.net, p["elements_per_segment"], comm, inclusion=False,
+                              order=1)
+        self.timing["mesh"] = time.perf_counter() - t0
+        self.mesh = meshes.fibers
+        self.forms = beam.build(self.mesh, scene["material"], scene["model"])
+        V = self.forms.V
+        self.c = np.asarray(self.net.center)
+        vt = meshes.fiber_vertices
+        attached = vt.indices[vt.values == ATTACHMENT_TAG]
+        self.attached_blocks = compat.locate_vertex_dofs(V, attached)
+        X = V.tabulate_dof_coordinates()[:, :2]
+        self._attached_X = X[self.attached_blocks] - self.c
+        self.g = dolfinx.fem.Function(V)
+        self.ports = None
+        if inc["model"] == "rigid":
+            self.bcs = [dolfinx.fem.dirichletbc(self.g, self.attached_blocks)]
+        else:
+            self.bcs = []
+        if p["boundary"] == "clamped":
+            vx = compat.vertex_coordinates_by_vertex(self.mesh)
+            edge = np.flatnonzero(np.abs(vx).max(axis=1) > 0.5 * p["domain_size"] - 0.5)
+            self.clamped_blocks = compat.locate_vertex_dofs(V, edge)
+            self.bcs.append(dolfinx.fem.dirichletbc(dolfinx.fem.Function(V),
+                                                    self.clamped_blocks))
+        self._fibers(meshes.fiber_cells, X)
+        if inc["model"] == "compliant":
+            self._compliant(inc, comm)
+
+    def _compliant(self, inc, comm):
+        """Port stiffness of the elastic disk at the attachment nodes (fenics_fiber.inclusion)."""
+        from fenics_fiber.model.inclusion import port_stiffness
+        t0 = time.perf_counter()
+        S = port_stiffness(self.net, inc["stiffness_ratio"], self.scene["material"]["EA"],
+                           inc["poisson"], comm, inc["mesh_size"] or None)
+        blocks = self.node_block[self.net.attachment]
+        dofs = (3 * blocks[:, None] + np.arange(3)).ravel().astype(np.int32)
+        rel = self.net.nodes[self.net.attachment] - self.c
+
+        def target(eps):
+            q = np.zeros((len(blocks), 3))
+            q[:, :2] = -eps * rel
+            return q.ravel()
+        self.ports = (dofs, S, target)
+        self.timing["inclusion"] = time.perf_counter() - t0
+
+    def _fibers(self, cell_tags, X):
+        """Per-segment data: end-node dof blocks, reference midpoint radius, cell -> segment."""
+        mesh, V = self.mesh, self.forms.V
+        mesh.topology.create_connectivity(1, 0)
+        n_cells = mesh.topology.index_map(1).size_local
+        c2v = np.asarray(mesh.topology.connectivity(1, 0).array).reshape(-1, 2)[:n_cells]
+        self.cell_blocks = compat.cell_dofs(V)       # vertex dofs first (basix ordering)
+        vertex_block = dict(zip(c2v.ravel().tolist(),
+                                self.cell_blocks[:, :2].ravel().tolist()))
+        vx = compat.vertex_coordinates_by_vertex(mesh)
+        index = {tuple(x): v for v, x in enumerate(vx)}
+        self.node_block = np.array([vertex_block[index[tuple(x)]] for x in self.net.nodes])
+        self.seg_blocks = self.node_block[self.net.segments]             # (m, 2)
+        mid = self.net.nodes[self.net.segments].mean(axis=1)
+        self.seg_r = np.hypot(*(mid - self.c).T) - self.net.radius      # r_f, Lagrangian
+        order = np.argsort(cell_tags.indices)
+        self.cell_segment = cell_tags.values[order] - 1
+        V0 = compat.function_space(mesh, "DG", 0)
+        self._cell_dof = compat.dg0_cell_dofs(V0)
+        # contour length and axial force with the beam's own quadrature (its strains are
+        # exact at the Gauss points only)
+        v0 = ufl.TestFunction(V0)
+        self._contour_form = compat.form(beam.contour_density(self.forms.w, mesh) * v0
+                                         * self.forms.dx)
+        self._force_form = compat.form(self.forms.axial_force * v0 * self.forms.dx)
+        self._energy_form = compat.form(self.forms.energy_density * v0 * self.forms.dx)
+        self.seg_length = self.net.lengths()
+        self.X = X
+
+    def set_load(self, eps: float):
+        a = self.g.x.array
+        b = self.attached_blocks
+        a[3 * b] = -eps * self._attached_X[:, 0]
+        a[3 * b + 1] = -eps * self._attached_X[:, 1]
+        a[3 * b + 2] = 0.0
+
+    def _per_segment(self, form) -> np.ndarray:
+        """Sum over each segment's cells of a DG0-tested cell integral."""
+        vec = dolfinx.fem.petsc.assemble_vector(form)
+        per_cell = vec.array[self._cell_dof]
+        vec.destroy()
+        return np.bincount(self.cell_segment, weights=per_cell, minlength=len(self.net.segments))
+
+    def axial_forces(self) -> np.ndarray:
+        """Length-averaged axial force EA eps of each segment (reference length)."""
+        return self._per_segment(self._force_form) / self.seg_length
+
+    def excess_lengths(self) -> np.ndarray:
+        """xi_f = deformed contour length - deformed chord, per segment (L_f)."""
+        contour = self._per_segment(self._contour_form)
+        u = self.forms.w.x.array.reshape(-1, 3)[:, :2]
+        ends = self.X[self.seg_blocks] + u[self.seg_blocks]                # (m, 2, 2)
+        chord = np.hypot(*(ends[:, 1] - ends[:, 0]).T)
+        return contour - chord
+
+    def fiber_state(self) -> dict:
+        """What the metrics need of the current state (fenics_fiber.metrics.FiberState):
+        the dof vector w (blocks of u_x, u_y, theta) and per segment xi_f, the length-averaged
+        axial force N_f and the strain energy W_f."""
+        return {"w": self.forms.w.x.array.copy(), "xi": self.excess_lengths(),
+                "N": self.axial_forces(), "energy": self._per_segment(self._energy_form)}
+
+    def save_fibers(self, path: Path) -> str:
+        """The reference data the metrics need (fenics_fiber.metrics.FiberGeometry); returns
+        the file's SHA-256."""
+        return save_arrays(path, X=self.X, cell_blocks=self.cell_blocks,
+                    cell_segment=self.cell_segment, seg_blocks=self.seg_blocks,
+                    seg_length=self.seg_length, center=self.c,
+                    radius=np.float64(self.net.radius),
+                    domain_size=np.float64(self.net.domain_size),
+                    fiber_length=np.float64(1.0))
+
+    def cell_excess_lengths(self) -> np.ndarray:
+        """Each cell carries its segment's excess length (XDMF cell data)."""
+        return self.excess_lengths()[self.cell_segment]
+
+    def observables(self, fibers: dict | None = None) -> dict:
+        """Scene observables of the current state; `fibers` = its fiber_state(), if at hand."""
+        fibers = fibers or self.fiber_state()
+        u = fibers["w"].reshape(-1, 3)[:, :2]
+        xi, N = fibers["xi"], fibers["N"]
+        region = (self.seg_r >= 0) & (self.seg_r < REGION)
+        m = self.scene["metrics"]
+        threshold = max(m["tension_threshold"] * np.abs(N).max(), m["force_floor"])
+        L_t = self.seg_length[region].sum()
+        return {"max_displacement": float(np.hypot(*u.T).max()),
+                "excess_length_2Lf": float(xi[region].sum()),
+                "tension_fraction_2Lf": float(self.seg_length[region & (N > threshold)].sum()
+                                              / L_t),
+                "compression_fraction_2Lf": float(
+                    self.seg_length[region & (N < -threshold)].sum() / L_t),
+                "force_threshold": float(threshold)}
+
+    def effects(self) -> dict:
+        s = self.scene
+        return {"geometry": f"network, seed {s['network']['seed']}, "
+                            f"{len(self.net.segments)} segments x "
+                            f"{s['network']['elements_per_segment']} elements",
+                "kinematics": s["model"]["kinematics"],
+                "forms": ["beam_residual", "beam_jacobian", "strain_energy", "internal_force",
+                          "contour_length"]
+                         + (["axial_force_output"] if s["output"]["xdmf"] else []),
+                "supports": f"{s['network']['boundary']} outer boundary",
+                "loads": ["rigid inclusion: prescribed radial contraction at "
+                          f"{len(self.net.attachment)} attachment nodes"] if not self.ports
+                         else ["thermal contraction of the elastic inclusion"],
+                "stability": "MUMPS inertia + lowest eigenpair" if s["solver"]["stability"]
+                             else "off",
+                "stabilisation": s["solver"]["stabilisation"],
+                "inclusion": s["inclusion"]["model"] + (
+                    f" (stiffness ratio {s['inclusion']['stiffness_ratio']:g}, condensed at "
+                    f"{len(self.net.attachment)} ports)" if self.ports else ""),
+                "network": network_statistics(self.net),
+                "metrics": ["max_displacement", "excess_length_2Lf", "tension_fraction_2Lf",
+                            "compression_fraction_2Lf"]}
+
+
+def perturbation_test(cont: Continuation, size: float = 1e-4, seed: int = 0) -> float:
+    """Max |w - w_0| after a random perturbation of size `size` (L_f, rad) and an undamped
+    re-solve at the same load: ~0 when the state is an isolated stable equilibrium."""
+    x0 = cont.x.array.copy()
+    rng = np.random.default_rng(seed)
+    cont.x.array[:] = x0 + size * rng.uniform(-1, 1, size=x0.shape)
+    ok, _ = cont.solve_at(cont.lam)
+    moved = float(np.abs(cont.x.array - x0).max()) if ok else float("nan")
+    cont.x.array[:] = x0
+    cont.set_load(cont.lam)
+    return moved
+
+
+def _marks(start: float, end: float, every: float, levels=()) -> list[float]:
+    """Load targets from start to end (either direction): every `every`, plus levels."""
+    n = max(int(np.ceil(abs(end - start) / every - 1e-9)), 1)
+    pts = set(np.round(np.linspace(start, end, n + 1)[1:], 12).tolist())
+    lo, hi = min(start, end), max(start, end)
+    pts |= {round(x, 12) for x in levels if lo < x <= hi}
+    return sorted(pts, reverse=end < start)
+
+
+class StateRecorder:
+    """The on_accept callback of a network run: each accepted state gets its phase, level,
+    flag and observables, its fiber state saved (DIR/states/BRANCH/<index>.npz), an XDMF step
+    and a progress line."""
+
+    def __init__(self, model: NetworkModel, store: BranchStore, step_progress):
+        self.model, self.store, self.step_progress = model, store, step_progress
+        self.name, self.phase, self.level, self.xdmf, self.index = None, None, None, None, 0
+
+    def start(self, name: str, phase: str, level: float | None, first_index: int = 0,
+              xdmf: BeamXDMF | None = None):
+        self.name, self.phase, self.level = name, phase, level
+        self.index, self.xdmf = first_index, xdmf
+
+    def __call__(self, state):
+        state.extra.update({"phase": self.phase, "eps_r": state.load, "level": self.level,
+                            "flagged": not state.stable if state.stable is not None
+                            else not state.certified})
+        fibers = self.model.fiber_state()
+        state.extra.update(self.model.observables(fibers))
+        state.extra.update(self.store.save_state(self.name, self.index, fibers))
+        self.index += 1
+        if self.xdmf is not None:
+            self.xdmf.write(state.load)
+        self.step_progress(f"    {self.phase} (level {self.level}) eps_r = {state.load:.4f}: "
+                           f"{state.iterations} Newton iterations, "
+                           f"{'FLAGGED' if state.extra['flagged'] else 'certified'}")
+
+
+def _path_summary(states: list) -> dict:
+    return {"min_eigenvalue": min((s["min_eigenvalue"] for s in states
+                                   if s["min_eigenvalue"] is not None), default=None),
+            "max_negative_eigenvalues": max((s["negative_eigenvalues"] or 0 for s in states),
+                                            default=0)}
+
+
+class NetworkProgram:
+    """Contraction through all levels, then recovery from each, into one run directory."""
+
+    def __init__(self, scene: dict, out: Path, comm=MPI.COMM_WORLD, progress=print,
+                 step_progress=None):
+        self.scene, self.out, self.progress = scene, Path(out), progress
+        self.t_start = time.perf_counter()
+        self.levels = sorted(scene["load"]["levels"])
+        self.model = NetworkModel(scene, comm)    # a bad network fails before DIR is claimed
+        self.store = BranchStore(self.out, run_identity(scene), scene, progress)
+        self.store.claim()
+        save_network(self.model.net, self.out / "network.geom.json", scene["network"])
+        if scene["output"]["xdmf"]:
+            (self.out / "xdmf").mkdir(exist_ok=True)
+        self.files = {"fibers.npz": self.model.save_fibers(self.out / "fibers.npz")}
+        self.recorder = StateRecorder(self.model, self.store,
+                                      step_progress or (lambda line: None))
+        t0 = time.perf_counter()
+        self.cont = Continuation(self.model.forms, self.model.bcs, self.model.set_load, None,
+                                 scene["solver"], comm, on_accept=self.recorder,
+                                 ports=self.model.ports)
+        self.timing = dict(self.model.timing, compile=time.perf_counter() - t0)
+
+    def _xdmf(self, name: str, kept: list) -> BeamXDMF | None:
+        """The branch's XDMF, with the kept states of a resumed branch written first."""
+        if not self.scene["output"]["xdmf"]:
+            return None
+        model = self.model
+        xdmf = BeamXDMF(self.out / "xdmf" / f"{name}.xdmf", model.mesh, model.forms,
+                        {"excess_length": model.cell_excess_lengths})
+        if kept:
+            w = model.forms.w.x.array
+            current = w.copy()
+            for entry in kept:
+                w[:] = self.store.load_state(entry)["w"]
+                xdmf.write(entry["eps_r"])
+            w[:] = current
+        return xdmf
+
+    def branch(self, name: str, phase: str, level, start_w: np.ndarray, start: float,
+               marks: list) -> dict:
+        """Run (or resume, or reuse) one path from start through every mark; its record is
+        written at each mark and returned."""
+        start_hash = content_hash(start_w)
+        resume = self.store.resume(name, marks, start_hash)
+        cont, inv = self.cont, self.store.invocation
+        if resume is not None and resume.complete:
+            self.progress(f"  {name}: finished earlier, reused")
+            inv["reused"].append(name)
+            if len(resume.marks_done) == len(resume.record["marks_done"]):
+                return resume.record
+            return self._record(name, phase, level, start_hash, "complete", None, resume.states,
+                                resume.marks_done, resume.solver, resume.wall_s)
+        states, done, solver, wall = [], [], Stats().to_dict(), 0.0
+        if resume is not None:
+            states, done = resume.states, resume.marks_done
+            solver, wall = resume.solver, resume.wall_s
+            last = states[-1]
+            self.progress(f"  {name}: resuming at eps_r = {last['eps_r']:.4f}")
+            inv["resumed"].append(name)
+            cont.begin(self.store.load_state(last)["w"], last["eps_r"], State.from_dict(last))
+        else:
+            inv["computed"].append(name)
+            cont.begin(start_w, start)
+        xdmf = self._xdmf(name, states)
+        self.recorder.start(name, phase, level, len(states), xdmf)
+        before, t0 = cont.stats.snapshot(), time.perf_counter()
+        kept = len(states)
+
+        def so_far():
+            new = [st.to_dict() for st in cont.states[1 if kept else 0:]]
+            return (states + new, Stats.total([solver, cont.stats.since(before).to_dict()])
+                    .to_dict(), wall + time.perf_counter() - t0)
+
+        error = None
+        try:
+            for mark in marks[len(done):]:
+                cont.run(mark)
+                all_states, counts, elapsed = so_far()
+                done = done + [{"load": mark, "n_states": len(all_states), "solver": counts,
+                                "wall_s": elapsed}]
+                self.store.write(self._record(name, phase, level, start_hash, "partial", None,
+                                              all_states, done, counts, elapsed))
+        except ContinuationError as err:
+            error = {"message": str(err), "load": err.load, "last_converged_load": err.last_load}
+            self.progress(f"  {name}: STOPPED: {err}")
+        if xdmf is not None:
+            xdmf.close()
+        extra = {}
+        if phase == "recovery" and not error:
+            extra["perturbation_return"] = perturbation_test(cont)
+        all_states, counts, elapsed = so_far()
+        rec = self._record(name, phase, level, start_hash, "failed" if error else "complete",
+                           error, all_states, done, counts, elapsed) | extra
+        self.store.write(rec)
+        last = rec["states"][-1]
+        self.progress(f"  {name}: {len(rec['states']) - 1} steps to eps_r = {last['eps_r']:.3f}"
+                      f", energy {last['energy']:.3e}, max|u| {last['max_displacement']:.3e}, "
+                      f"{'FLAGGED' if last['flagged'] else 'certified'} ({rec['wall_s']:.1f} s)")
+        return rec
+
+    @staticmethod
+    def _record(name, phase, level, start_hash, status, error, states, marks_done, solver,
+                wall) -> dict:
+        return {"name": name, "phase": phase, "level": level, "status": status, "error": error,
+                "start_hash": start_hash, "wall_s": wall, "events": solver["events"],
+                "solver": solver, "path": _path_summary(states), "marks_done": marks_done,
+                "states": states}
+
+    def run(self) -> dict:
+        if self.scene["solver"]["path"] == "dynamic":
+            return _run_dynamic(self)
+        model, load = self.model, self.scene["load"]
+        self.progress(f"network seed {self.scene['network']['seed']}: "
+                      f"{len(model.net.segments)} segments, {len(model.net.attachment)} "
+                      f"attachment nodes, {model.forms.V.dofmap.index_map.size_global * 3} dofs")
+        zero = np.zeros_like(self.cont.x.array)
+        contraction = self.branch("contraction", "contraction", None, zero, 0.0,
+                                  _marks(0.0, self.levels[-1], load["record_every"],
+                                         self.levels))
+        records = [contraction]
+        for level in self.levels if load["recovery"] else ():
+            at = [s for s in contraction["states"] if abs(s["eps_r"] - level) < MARK_TOL]
+            name = f"recovery_{level:.{LEVEL_DECIMALS}f}"
+            if not at:
+                records.append({"name": name, "phase": "recovery", "level": level,
+                                "status": "not_started", "states": [],
+                                "error": {"message": f"contraction did not reach {level}"}})
+                continue
+            start_w = self.store.load_state(at[-1])["w"]
+            records.append(self.branch(name, "recovery", level, start_w, level,
+                                       _marks(level, 0.0, load["record_every"])))
+        summary = [_level_summary(r) for r in records if r["phase"] == "recovery"]
+        return self._document(records, summary, model.effects())
+
+    def _document(self, records, summary, effects) -> dict:
+        """The results document of the run from its branch records."""
+        self.timing["total"] = time.perf_counter() - self.t_start
+        self.store.finish(self.timing["total"])
+        dofs = self.model.forms.V.dofmap.index_map.size_global * 3
+        solver = Stats.total([r["solver"] for r in records if "solver" in r]).summary(dofs)
+        return {"identity": self.store.identity, "effects": effects, "timing": self.timing,
+                "solver": solver,
+                "invocations": self.store.invocations, "files": self.files,
+                "states": [st for r in records for st in r["states"]], "recoveries": summary,
+                "branches": [{k: r.get(k) for k in ("name", "status", "level", "error",
+                                                    "wall_s")} for r in records],
+                "error": next((r["error"] for r in records if r["status"] != "complete"), None)}
+
+
+SUMMARY_KEYS = ("eps_r", "energy", "residual", "newton_correction", "displacement_error_bound",
+                "negative_eigenvalues", "min_eigenvalue", "flagged", "max_displacement",
+                "excess_length_2Lf", "tension_fraction_2Lf", "compression_fraction_2Lf")
+
+
+def _level_summary(r: dict) -> dict:
+    """The results document's `recoveries` entry of one static recovery record."""
+    events = r.get("events", [])
+    return {"level": r["level"], "status": r["status"],
+            "final": {k: r["states"][-1][k] for k in SUMMARY_KEYS} if r["states"] else None,
+            "perturbation_return": r.get("perturbation_return"), "path": r.get("path"),
+            "snaps": sum(e["event"] == "snap" for e in events),
+            "path_jump_rejections": sum(e["event"] == "path_jump_rejected" for e in events),
+            "error": r.get("error")}
+
+
+def run(scene: dict, out: Path, comm=MPI.COMM_WORLD, progress=print,
+        step_progress=None) -> dict:
+    """Contraction through all levels, then recovery from each; returns the results document.
+
+    progress(line) reports each branch; step_progress(line), if given, each accepted state."""
+    return NetworkProgram(scene, out, comm, progress, step_progress).run()
+
+
+def _run_dynamic(prog: NetworkProgram) -> dict:
+    """Each level on its own: smooth-step contraction ramp + hold, then recovery ramp + hold,
+    each end state certified and compared with a static re-solve started from it. Dynamic
+    branches are recomputed on every invocation (they are deterministic)."""
+    from fenics_fiber.solver.dynamics import DynamicPath
+    scene, model, cont, progress = prog.scene, prog.model, prog.cont, prog.progress
+    dyn = DynamicPath(cont, scene["dynamics"])
+    records = []
+    for level in prog.levels:
+        for phase, start, end in (("contraction", 0.0, level), ("recovery", level, 0.0)):
+            rec = _dynamic_branch(prog, dyn, phase, level, start, end)
+            records.append(rec)
+            last = rec["states"][-1]
+            sr = rec.get("static_resolve", {})
+            progress(f"  {rec['name']}: end energy {last['energy']:.3e}, kinetic "
+                     f"{last.get('kinetic_energy', 0):.2e}, max|u| "
+                     f"{last['max_displacement']:.3e}; static re-solve: energy "
+                     f"{sr.get('static_state', {}).get('energy', float('nan')):.3e}, "
+                     f"difference {sr.get('difference_norm', float('nan')):.2e} "
+                     f"({100 * sr.get('rigid_fraction', float('nan')):.1f}% rigid) "
+                     f"({rec['wall_s']:.1f} s)")
+            if rec["error"]:
+                break
+    prog.timing["dynamics"] = dyn.stats
+    summary = [_dynamic_summary(r) for r in records if r["phase"] == "recovery"]
+    return prog._document(records, summary, model.effects() | {"path": "implicit dynamics"})
+
+
+def _dynamic_branch(prog, dyn, phase, level, start, end) -> dict:
+    """One dynamic ramp + hold from the current state (zero for a contraction)."""
+    model, cont = prog.model, prog.cont
+    name = f"dynamic_{phase}_{level:.{LEVEL_DECIMALS}f}"
+    prog.store.invocation["computed"].append(name)
+    prog.recorder.start(name, phase, level)
+    start_w = np.zeros_like(cont.x.array) if phase == "contraction" else cont.x.array.copy()
+    cont.begin(start_w, start)
+    model.set_load(start)
+    cont.problem.lam = start
+    before, t0 = cont.stats.snapshot(), time.perf_counter()
+
+    def on_state(state, t, kinetic):
+        state.extra.update({"time": t, "kinetic_energy": kinetic})
+        cont.states.append(state)
+        cont.on_accept(state)
+
+    error, info = None, {}
+    on_state(cont.certify(start, 0, 0.0, "initial"), 0.0, 0.0)
+    try:
+        info = dyn.ramp(start, end, on_state, prog.scene["load"]["record_every"])
+    except RuntimeError as err:
+        error = {"message": str(err)}
+    states = [st.to_dict() for st in cont.states]
+    rec = {"name": name, "phase": phase, "level": level,
+           "status": "failed" if error else "complete", "error": error, **info,
+           "states": states}
+    if not error:
+        rec["static_resolve"] = _end_check(model, cont, end)
+        if phase == "recovery":
+            rec["perturbation_return"] = perturbation_test(cont)
+    solver = cont.stats.since(before).to_dict()
+    rec.update(wall_s=time.perf_counter() - t0, solver=solver, events=solver["events"],
+               start_hash=content_hash(start_w))
+    prog.store.write(rec)
+    return rec
+
+
+def _end_check(model, cont, load) -> dict:
+    """Static re-solve from the dynamic end state (Newton, then the proximal iteration if
+    Newton fails); the difference split into rigid motion."""
+    from fenics_fiber.solver.dynamics import rigid_split
+    x_dyn = cont.x.array.copy()
+    dyn_state = cont.states[-1]
+    ok, n, how = cont.relax(load)
+    if not ok:
+        cont.x.array[:] = x_dyn
+        return {"converged": False, "how": how}
+    static = cont.certify(load, n, 0.0, "static_resolve")
+    static.extra.update(model.observables())
+    d = (cont.x.array - x_dyn).reshape(-1, 3)
+    u_dyn = x_dyn.reshape(-1, 3)[:, :2]
+    split = rigid_split(d[:, :2], d[:, 2], model.X + u_dyn, model.c)
+    cont.x.array[:] = x_dyn               # the dynamic path goes on from its own state
+    return {"converged": True, "how": how, "static_state": static.to_dict(), **split,
+            "energy_difference": dyn_state.energy - static.energy}
+
+
+def _dynamic_summary(r: dict) -> dict:
+    """The results document's `recoveries` entry of one dynamic recovery record."""
+    sr = r.get("static_resolve", {})
+    return {"level": r["level"], "status": r["status"],
+            "final": {k: r["states"][-1].get(k) for k in
+                      ("eps_r", "energy", "kinetic_energy", "residual",
+                       "displacement_error_bound", "negative_eigenvalues",
+                       "min_eigenvalue", "flagged", "max_displacement",
+                       "excess_length_2Lf")},
+            "static_resolve": {k: v for k, v in sr.items() if k != "static_state"} | {
+                k: sr.get("static_state", {}).get(k)
+                for k in ("energy", "max_displacement", "excess_length_2Lf",
+                          "negative_eigenvalues", "flagged")},
+            "perturbation_return": r.get("perturbation_return"),
+            "error": r.get("error")}

@@ -1,0 +1,231 @@
+"""The ensemble: seeds x levels of the paper's experiment, spread over MPI ranks.
+
+`mpirun -n K fenics-fiber study SCENE --out DIR`: rank r runs the seeds study.seeds[r::K],
+each network on its own communicator (MPI.COMM_SELF) into DIR/seed_N/ (results.json,
+metrics.json, states/); then rank 0 writes DIR/study.json, the mean and standard error over
+seeds of every metric (format STUDY_FORMAT, described in docs/metrics.md). A rerun skips
+finished seeds and, inside an unfinished one, finished branches; a seed that fails is reported
+in study.json and the others still run. Serial and parallel runs compute the same numbers
+(each network's run is independent of which rank solves it).
+"""
+from __future__ import annotations
+
+import copy
+import resource
+import time
+import traceback
+import warnings
+from pathlib import Path
+
+import numpy as np
+from mpi4py import MPI
+
+from fenics_fiber.experiment import network_program
+from fenics_fiber.io.files import DamagedFile, read_json, verify, write_json
+from fenics_fiber.io.results import results_document
+from fenics_fiber.analysis.run_metrics import evaluate_run
+from fenics_fiber.scene import run_identity
+from fenics_fiber.io.study_files import STUDY_FORMAT
+
+
+def seed_scene(scene: dict, seed: int) -> dict:
+    s = copy.deepcopy(scene)
+    s["network"]["seed"] = seed
+    return s
+
+
+def unfinished(run_dir: Path, scene: dict, metrics: bool = True) -> str | None:
+    """Why a seed is not finished, or None when it is: its results (the same run: identity
+    and levels, no error), its saved states and (if `metrics`) its metrics.json are on disk
+    and verify."""
+    try:
+        doc = read_json(run_dir / "results.json", "results")
+        if doc.get("identity") != run_identity(scene) or \
+                doc["scene"]["load"]["levels"] != scene["load"]["levels"]:
+            return "its results are of another scene or other levels"
+        if doc.get("error") is not None:
+            return f"its run stopped: {doc['error']['message']}"
+        verify(run_dir / "fibers.npz", doc["files"]["fibers.npz"], "fiber geometry")
+        for st in doc["states"]:
+            verify(run_dir / st["state_file"], st["state_sha256"], "state")
+        if metrics:
+            read_json(run_dir / "metrics.json", "metrics")
+    except DamagedFile as err:
+        return str(err)
+    return None
+
+
+def run_one(scene: dict, scene_file: str, overrides: list, run_dir: Path, progress,
+            metrics_only: bool = False) -> dict:
+    """One network's program and its metrics; returns {"seed", "status", ...}.
+    metrics_only: recompute metrics.json from the saved states of a finished seed."""
+    seed = scene["network"]["seed"]
+    if metrics_only:
+        why = unfinished(run_dir, scene, metrics=False)
+        if why is not None:
+            (run_dir / "metrics.json").unlink(missing_ok=True)    # never keep stale metrics
+            progress(f"seed {seed}: not finished ({why}); no metrics")
+            return {"seed": seed, "status": "not_run", "error": {"message": why}}
+        evaluate_run(run_dir)
+        progress(f"seed {seed}: finished earlier, metrics recomputed")
+        return {"seed": seed, "status": "complete", "skipped": True}
+    if unfinished(run_dir, scene) is None:
+        progress(f"seed {seed}: finished earlier, skipped")
+        return {"seed": seed, "status": "complete", "skipped": True}
+    run_dir.mkdir(parents=True, exist_ok=True)
+    t0 = time.perf_counter()
+    result = network_program.run(scene, run_dir, MPI.COMM_SELF,
+                             progress=lambda line: progress(f"seed {seed}: {line.strip()}"))
+    doc = results_document(scene, scene_file, overrides, result, time.perf_counter() - t0)
+    # cumulative within the rank's process: the largest of the seeds it has run so far
+    doc["timing"]["peak_rss_mib"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    write_json(run_dir / "results.json", doc)
+    evaluate_run(run_dir)
+    status = "failed" if result["error"] else "complete"
+    progress(f"seed {seed}: {status} in {time.perf_counter() - t0:.1f} s")
+    return {"seed": seed, "status": status, "error": result["error"]}
+
+
+def run_study(scene: dict, scene_file: str, overrides: list, out: Path,
+              comm=MPI.COMM_WORLD, progress=print, metrics_only: bool = False) -> dict | None:
+    """Run this rank's seeds, then (rank 0) aggregate; returns study.json's content on rank 0."""
+    out = Path(out)
+    seeds = scene["study"]["seeds"]
+    rank, size = comm.rank, comm.size
+    if rank == 0:
+        out.mkdir(parents=True, exist_ok=True)
+    comm.Barrier()
+    t0 = time.perf_counter()
+    mine = []
+    for seed in seeds[rank::size]:
+        run_dir = out / f"seed_{seed}"
+        try:
+            mine.append(run_one(seed_scene(scene, seed), scene_file, overrides, run_dir,
+                                lambda line: progress(f"[rank {rank}] {line}"), metrics_only))
+        except Exception as err:    # noqa: BLE001 - one seed's crash must not stop the others
+            progress(f"[rank {rank}] seed {seed}: FAILED: {err}")
+            mine.append({"seed": seed, "status": "failed",
+                         "error": {"message": f"{type(err).__name__}: {err}",
+                                   "traceback": traceback.format_exc()}})
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024       # KiB -> MiB
+    reports = comm.gather({"rank": rank, "seeds": mine, "wall_s": time.perf_counter() - t0,
+                           "peak_rss_mib": peak}, root=0)
+    if rank != 0:
+        return None
+    doc = aggregate(out, scene, [s for r in reports for s in r["seeds"]])
+    this = {"wall_s": max(r["wall_s"] for r in reports), "ranks": size,
+            "per_rank_s": [r["wall_s"] for r in reports],
+            "peak_rss_mib": max(r["peak_rss_mib"] for r in reports),
+            "seeds_run": sorted(s["seed"] for r in reports for s in r["seeds"]
+                                if not s.get("skipped"))}
+    doc["invocations"] = _earlier_invocations(out) + [this]
+    doc["timing"] = {"wall_s": sum(i["wall_s"] for i in doc["invocations"]), "ranks": size,
+                     "note": "summed over the invocations listed in `invocations`; each "
+                             "seed's own solve time is in provenance[seed].timing.total",
+                     "peak_rss_mib": max(i["peak_rss_mib"] for i in doc["invocations"])}
+    write_json(out / "study.json", doc)
+    return doc
+
+
+def _earlier_invocations(out: Path) -> list:
+    """The invocations listed by an earlier study.json of this directory (none if it is
+    missing or fails its check)."""
+    try:
+        return read_json(out / "study.json", "study summary").get("invocations", [])
+    except DamagedFile:
+        return []
+
+
+def _stat(values: list) -> dict:
+    """mean and standard error (ddof 1) over seeds of numbers or equal-length lists; None and
+    nan entries are left out (n counts the rest)."""
+    arr = np.array([[np.nan if x is None else x for x in v] if isinstance(v, list)
+                    else (np.nan if v is None else v) for v in values], dtype=float)
+    n = np.sum(np.isfinite(arr), axis=0)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)     # empty bins, single seeds
+        mean = np.nanmean(arr, axis=0)
+        sem = np.nanstd(arr, axis=0, ddof=1) / np.sqrt(n)
+    return {"mean": mean, "sem": sem, "n": n}
+
+
+def _combine(items: list):
+    """Mean/SEM of the numeric leaves of equally shaped per-seed documents."""
+    first = items[0]
+    if isinstance(first, dict):
+        return {k: _combine([it[k] for it in items]) for k in first
+                if all(k in it for it in items)}
+    if isinstance(first, bool) or first is None and all(it is None for it in items):
+        return {"count": sum(bool(it) for it in items)} if isinstance(first, bool) else None
+    if isinstance(first, (int, float)) or first is None:
+        return _stat(items)
+    if isinstance(first, list) and (not first or isinstance(first[0], (int, float))
+                                    or first[0] is None):
+        if len({len(it) for it in items}) == 1:
+            return _stat(items)
+    return None
+
+
+def _recovery_path(rows: list) -> list:
+    """Recovery-path metrics averaged over seeds at each eps_r (round to 1e-6)."""
+    by_eps = {}
+    for row in rows:
+        for p in row["recovery_path"]:
+            by_eps.setdefault(round(p["eps_r"], 6), []).append(p)
+    return [{"eps_r": e, **{k: _stat([p[k] for p in ps])
+                            for k in ("tension_fraction", "compression_fraction", "dpsi_r")},
+             "flagged": sum(p["flagged"] for p in ps)}
+            for e, ps in sorted(by_eps.items(), reverse=True)]
+
+
+def aggregate(out: Path, scene: dict, seeds: list) -> dict:
+    """study.json from the per-seed metrics files that exist (failed seeds are listed)."""
+    metrics, provenance = {}, {}
+    for s in sorted(seeds, key=lambda s: s["seed"]):
+        run_dir = out / f"seed_{s['seed']}"
+        if s["status"] != "complete" or not (run_dir / "metrics.json").exists():
+            continue
+        metrics[s["seed"]] = read_json(run_dir / "metrics.json", "metrics")
+        res = read_json(run_dir / "results.json", "results")
+        provenance[s["seed"]] = {"versions": res["versions"], "solver": res["solver"],
+                                 "error": res["error"], "timing": res["timing"],
+                                 "invocations": res.get("invocations", [])}
+    levels = []
+    for level in sorted(set(scene["load"]["levels"])):
+        rows = [next(r for r in m["levels"] if abs(r["level"] - level) < 1e-9)
+                for m in metrics.values()
+                if any(abs(r["level"] - level) < 1e-9 for r in m["levels"])]
+        entry = {"level": level, "n_seeds": {}}
+        for phase in ("contracted", "recovered"):
+            have = [r[phase] for r in rows if r[phase] is not None]
+            entry["n_seeds"][phase] = len(have)
+            entry[phase] = _combine(have) if have else None
+        entry["recovery_path"] = _recovery_path([r for r in rows if r["recovered"]])
+        levels.append(entry)
+    _normalise_stiffness(levels)
+    refs = [m["reference"] for m in metrics.values()]
+    return {"format": STUDY_FORMAT, "scene": scene,
+            "seeds": {str(s["seed"]): {k: v for k, v in s.items() if k != "seed"}
+                      for s in seeds},
+            "completed_seeds": sorted(metrics),
+            "provenance": provenance,
+            "r": next(iter(metrics.values()))["r"] if metrics else [],
+            "reference": _combine(refs) if refs else None,
+            "levels": levels}
+
+
+def _normalise_stiffness(levels: list):
+    """k / k_max with k_max = the largest |mean k| of the family (docs/metrics.md: the paper's
+    'k / k_max' assumes some k > 0; the absolute value keeps the sign when every k is
+    negative)."""
+    for phase in ("contracted", "recovered"):
+        have = [lv[phase] for lv in levels if lv[phase] is not None and "k" in lv[phase]]
+        for h in (have[0]["k"] if have else {}):
+            means = np.array([np.nan if e["k"][h] is None else e["k"][h]["mean"]
+                              for e in have], dtype=float)
+            k_max = np.nanmax(np.abs(means)) if np.isfinite(means).any() else np.nan
+            for e in have:
+                st = e["k"][h]
+                e.setdefault("k_normalised", {})[h] = None if st is None or not (
+                    k_max > 0) else {"mean": st["mean"] / k_max, "sem": st["sem"] / k_max,
+                                     "n": st["n"], "k_max": k_max}

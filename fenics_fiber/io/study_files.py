@@ -1,0 +1,54 @@
+"""The one reader of a study directory (DIR/study.json and DIR/seed_N/), verified.
+
+A study directory is written by `fenics-fiber study`: study.json (format STUDY_FORMAT, with a
+checksum) and one run directory per seed. Everything that reads a study (figures, the
+reproduction tables, the benchmarks) reads it here, so a damaged, foreign or empty study is
+refused in one place with one line naming the file.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+from fenics_fiber.io.files import DamagedFile, read_json
+
+STUDY_FORMAT = "fenics_fiber.study/1"
+
+
+class StudyError(RuntimeError):
+    """A directory that is not a usable study; str() is one line naming it."""
+
+
+def read_study(study_dir: Path, need_seeds: bool = True) -> dict:
+    """study.json of study_dir, verified; need_seeds: refuse a study with no finished seed."""
+    d = Path(study_dir)
+    if not d.is_dir():
+        raise StudyError(f"{d}: not a directory (give the --out directory of "
+                         "`fenics-fiber study`)")
+    path = d / "study.json"
+    if not path.exists():
+        what = "a single run's directory" if (d / "results.json").exists() else "no study"
+        raise StudyError(f"{d}: has no study.json ({what}; give the --out directory of "
+                         "`fenics-fiber study`)")
+    doc = read_json(path, "study summary")
+    if doc.get("format") != STUDY_FORMAT:
+        raise DamagedFile(path, f"not a {STUDY_FORMAT} file")
+    if need_seeds and not doc.get("completed_seeds"):
+        raise StudyError(f"{path}: no seed of this study has finished; nothing to draw "
+                         "(run `fenics-fiber study` to completion first)")
+    return doc
+
+
+def seed_dirs(study_dir: Path) -> list[Path]:
+    """The seed_N run directories of a study directory."""
+    return sorted(p for p in Path(study_dir).glob("seed_*") if p.is_dir())
+
+
+def check_study_dir(study_dir: Path, seeds: list[int]):
+    """Refuse --metrics-only where no seed of `seeds` has a run directory with results."""
+    d = Path(study_dir)
+    if any((d / f"seed_{s}" / "results.json").exists() for s in seeds):
+        return
+    what = "a single run's directory" if (d / "results.json").exists() else \
+        "no run of these seeds"
+    raise StudyError(f"{d}: holds {what}; --metrics-only recomputes the metrics of seeds "
+                     "that `fenics-fiber study` has run there")

@@ -1,0 +1,133 @@
+"""The inclusion cut: segments inside the disk removed, crossing ones cut and attached, clusters
+without an attachment node dropped; and the network of a scene (generated or from a file)."""
+from __future__ import annotations
+
+import networkx as nx
+import numpy as np
+
+from fenics_fiber.network.files import load_network
+from fenics_fiber.network.generate import generate
+from fenics_fiber.network.graph import Network, NetworkError, compact_with_map
+
+
+def scene_network(scene: dict) -> Network:
+    """The network of a scene: network.file if given, else generated; inclusion rules applied."""
+    p, inc = scene["network"], scene["inclusion"]
+    if p["file"]:
+        net = load_network(p["file"])
+    else:
+        net = generate(p)
+    return cut_inclusion(net, inc["diameter"], p["min_segment"])
+
+
+def cut_inclusion(net: Network, diameter: float, min_segment: float,
+                  center=(0.0, 0.0)) -> Network:
+    """Apply the inclusion rules and drop clusters not attached to the inclusion.
+
+    - a segment with both ends inside the disk is deleted;
+    - a segment with exactly one end inside is cut where it meets the circle, and the cut
+      point becomes an attachment node; cut points closer than min_segment along the circle
+      merge into one; if the outside end is within min_segment of the circle, that end itself
+      is moved radially onto the circle and becomes the attachment node (no short stub);
+    - a segment with both ends outside stays, even if its chord crosses the disk, and is not
+      attached;
+    - every connected cluster without an attachment node is removed.
+    """
+    c = np.asarray(center, float)
+    R = 0.5 * diameter
+    r = np.hypot(*(net.nodes - c).T)
+    inside = r < R
+    n_in = inside[net.segments].sum(axis=1)
+    keep = net.segments[n_in == 0]
+    crossing = net.segments[n_in == 1]
+    X, cut, attach, snapped = _cut_crossing(net.nodes, crossing, inside, r, c, R, min_segment)
+    E = np.unique(np.sort(np.vstack([keep, cut]), axis=1), axis=0)
+    if attach.size == 0:
+        raise NetworkError("inclusion.diameter",
+                           f"an inclusion of diameter {diameter:g} L_f has no attachment "
+                           "points in this network (no segment crosses its boundary)")
+    E, dropped_clusters, dropped_segments = _attached_clusters(E, attach)
+    is_attach = np.zeros(len(X), dtype=bool)
+    is_attach[attach] = True
+    X, E, remap = compact_with_map(X, E)
+    report = dict(net.report)
+    report.update({
+        "removed_inside_segments": int((n_in == 2).sum()),
+        "cut_segments": int(len(crossing)),
+        "snapped_attachment_nodes": snapped,
+        "passing_segments": int(_passing(net.nodes, keep, c, R)),
+        "dropped_clusters": dropped_clusters,
+        "dropped_cluster_segments": dropped_segments,
+    })
+    return Network(X, E, attachment=_remapped(is_attach, remap), domain_size=net.domain_size,
+                   center=tuple(c), radius=R, report=report)
+
+
+def _cut_crossing(nodes, crossing, inside, r, c, R, min_segment):
+    """Cut (or snap) each segment with one end inside; returns (nodes with the cut points
+    appended, the new outside pieces, sorted attachment nodes, number snapped)."""
+    X = nodes.copy()
+    out_end = np.where(inside[crossing[:, 0]], crossing[:, 1], crossing[:, 0])
+    in_end = np.where(inside[crossing[:, 0]], crossing[:, 0], crossing[:, 1])
+    new_nodes, new_segments, attach = [], [], set()
+    cut_points = []                                 # (angle, node index)
+    snapped = 0
+    for o, i in zip(out_end, in_end):
+        if r[o] - R < min_segment:                  # outside end hugs the circle: snap it
+            X[o] = c + (X[o] - c) * (R / r[o])
+            attach.add(int(o))
+            snapped += 1
+            continue
+        # intersection of the chord with the circle (the one between in_end and out_end)
+        a, b = X[i] - c, X[o] - c
+        d = b - a
+        A, B, C = d @ d, 2 * a @ d, a @ a - R * R
+        t = (-B + np.sqrt(B * B - 4 * A * C)) / (2 * A)
+        p = c + a + t * d
+        ang = np.arctan2(*(p - c)[::-1])
+        near = [k for a0, k in cut_points if R * abs(np.angle(np.exp(1j * (a0 - ang)))) <
+                min_segment]
+        if near:
+            k = near[0]
+        else:
+            k = len(X) + len(new_nodes)
+            new_nodes.append(p)
+            cut_points.append((ang, k))
+            attach.add(k)
+        new_segments.append((min(o, k), max(o, k)))
+    X = np.vstack([X] + [np.array(new_nodes).reshape(-1, 2)])
+    return (X, np.array(new_segments, dtype=np.int64).reshape(-1, 2),
+            np.array(sorted(attach), dtype=np.int64), snapped)
+
+
+def _attached_clusters(E, attach):
+    """The segments of the clusters holding an attachment node, and what was dropped."""
+    g = nx.Graph()
+    g.add_edges_from(E.tolist())
+    attached = set(attach.tolist())
+    keep_nodes = set()
+    dropped_clusters = dropped_segments = 0
+    for comp in nx.connected_components(g):
+        if comp & attached:
+            keep_nodes |= comp
+        else:
+            dropped_clusters += 1
+            dropped_segments += g.subgraph(comp).number_of_edges()
+    mask = np.array([a in keep_nodes and b in keep_nodes for a, b in E], dtype=bool)
+    return E[mask], dropped_clusters, dropped_segments
+
+
+def _remapped(flags, remap):
+    """Indices (in the compacted numbering) of the flagged old nodes that survived."""
+    old = np.flatnonzero(flags & (remap >= 0))
+    return np.sort(remap[old])
+
+
+def _passing(X, E, c, R):
+    """Segments with both ends outside whose chord crosses the disk."""
+    a, b = X[E[:, 0]] - c, X[E[:, 1]] - c
+    d = b - a
+    t = np.clip(-np.einsum("ij,ij->i", a, d) / np.einsum("ij,ij->i", d, d), 0, 1)
+    closest = a + t[:, None] * d
+    return np.count_nonzero(np.hypot(*closest.T) < R)
+

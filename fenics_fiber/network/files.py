@@ -1,0 +1,86 @@
+"""Network geometry files (network.geom.json): written at full precision, read back checked."""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from fenics_fiber.io.files import write_json
+from fenics_fiber.network.graph import Network, NetworkError
+
+NETWORK_FORMAT = "fenics_fiber.network/1"
+
+
+def save_network(net, path: Path, scene: dict | None = None):
+    """Network geometry as JSON (format NETWORK_FORMAT, lengths in L_f):
+    {"format", "nodes": [[x, y], ...], "segments": [[i, j], ...] (0-based node indices),
+     "attachment": [i, ...], "inclusion": {"center": [x, y], "radius": R},
+     "domain_size": S (square centred on the origin), "scene": the [network] table used}.
+    Floats are written with repr precision, so load_network returns identical arrays."""
+    write_json(path, {
+        "format": NETWORK_FORMAT, "nodes": net.nodes.tolist(),
+        "segments": net.segments.tolist(), "attachment": net.attachment.tolist(),
+        "inclusion": {"center": list(net.center), "radius": net.radius},
+        "domain_size": net.domain_size, "report": net.report, "scene": scene})
+
+
+def load_network(path: Path):
+    """A network.geom.json (format NETWORK_FORMAT), checked entry by entry: every defect is a
+    NetworkError naming network.file, the count and the first offending entry."""
+    def bad(what):
+        return NetworkError("network.file", f"{path}: {what}")
+    try:
+        doc = json.loads(Path(path).read_bytes().decode("utf-8"))
+    except (OSError, UnicodeDecodeError, ValueError) as err:
+        raise bad(f"not a readable JSON file ({err.__class__.__name__})") from None
+    if not isinstance(doc, dict) or doc.get("format") != NETWORK_FORMAT:
+        raise bad(f"not a {NETWORK_FORMAT} file (a JSON object with \"format\": "
+                  f"\"{NETWORK_FORMAT}\")")
+    for key in ("nodes", "segments", "domain_size"):
+        if key not in doc:
+            raise bad(f"has no '{key}'")
+    nodes = _table(doc["nodes"], float, "nodes", bad)
+    segments = _table(doc["segments"], int, "segments", bad)
+    attachment = np.asarray(doc.get("attachment", []))
+    n = len(nodes)
+    if not np.isfinite(nodes).all():
+        i = int(np.flatnonzero(~np.isfinite(nodes).all(axis=1))[0])
+        raise bad(f"{int((~np.isfinite(nodes).all(axis=1)).sum())} node(s) with a non-finite "
+                  f"coordinate, first nodes[{i}]")
+    for name, idx in (("segments", segments.ravel()), ("attachment", attachment.ravel())):
+        if idx.size and (idx.dtype.kind not in "iu" or idx.min() < 0 or idx.max() >= n):
+            raise bad(f"{name} must hold node indices 0..{n - 1} (got {idx.tolist()[:3]}...)")
+    loops = np.flatnonzero(segments[:, 0] == segments[:, 1]) if len(segments) else []
+    if len(loops):
+        raise bad(f"{len(loops)} self-loop segment(s), first segments[{loops[0]}]")
+    size = doc["domain_size"]
+    if not isinstance(size, (int, float)) or not (0 < size <= 1e4):
+        raise bad(f"domain_size must be a number in (0, 1e4] (got {size!r})")
+    inc = doc.get("inclusion") or {"center": [0.0, 0.0], "radius": 1.0}
+    try:
+        center = tuple(float(c) for c in inc["center"])
+        radius = float(inc["radius"])
+    except (KeyError, TypeError, ValueError):
+        raise bad("inclusion must be {\"center\": [x, y], \"radius\": R}") from None
+    return Network(nodes, segments.astype(np.int64), attachment=attachment.astype(np.int64),
+                   domain_size=float(size), center=center, radius=radius,
+                   report=doc.get("report", {}))
+
+
+def _table(value, kind, name, bad) -> np.ndarray:
+    """value as an (n, 2) array of kind, or bad(...) naming the entry."""
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise bad(f"'{name}' must be a list of pairs of numbers") from None
+    if arr.size == 0:
+        return arr.reshape(0, 2).astype(kind)
+    if arr.ndim != 2 or arr.shape[1] != 2:
+        raise bad(f"'{name}' must be a list of pairs (2-D), got shape {list(arr.shape)}")
+    if kind is int:
+        frac = np.flatnonzero(np.isfinite(arr).all(axis=1) & (arr != np.round(arr)).any(axis=1))
+        if len(frac) or not np.isfinite(arr).all():
+            raise bad(f"'{name}' entries must be integers, first bad {name}[{frac[0] if len(frac) else 0}]")
+        return arr.astype(np.int64)
+    return arr

@@ -1,0 +1,47 @@
+"""A fiber network: nodes, straight segments, attachment nodes and the inclusion disk.
+
+Units: lengths in L_f (the mean segment length, the unit). The square domain of side
+`domain_size` is centred on the origin. A "segment" (the paper's fiber) joins two nodes;
+segments that cross in the plane are not connected (quasi-2D).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+
+class NetworkError(ValueError):
+    """Impossible network parameters; str() names the parameter."""
+
+    def __init__(self, key: str, message: str):
+        self.key = key
+        self.reason = message
+        super().__init__(f"scene key '{key}': {message}")
+
+
+@dataclass
+class Network:
+    nodes: np.ndarray                  # (n, 2) reference coordinates, L_f
+    segments: np.ndarray               # (m, 2) node indices
+    attachment: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+    domain_size: float = 23.0
+    center: tuple = (0.0, 0.0)
+    radius: float = 1.0                # inclusion radius
+    report: dict = field(default_factory=dict)   # what generation / cut / pruning did
+
+    def lengths(self) -> np.ndarray:
+        d = self.nodes[self.segments[:, 1]] - self.nodes[self.segments[:, 0]]
+        return np.hypot(d[:, 0], d[:, 1])
+
+    def degrees(self) -> np.ndarray:
+        return np.bincount(self.segments.ravel(), minlength=len(self.nodes))
+
+
+def compact_with_map(X, E):
+    """As _compact, also returning old -> new node index (-1: dropped)."""
+    used = np.unique(E)
+    remap = -np.ones(len(X), dtype=np.int64)
+    remap[used] = np.arange(len(used))
+    return X[used].copy(), remap[E], remap
+

@@ -1,0 +1,65 @@
+"""Statistics of a network (network.json): counts, lengths, connectivity, isotropy, crossings."""
+from __future__ import annotations
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from fenics_fiber.network.graph import Network
+
+
+def statistics_connectivity(net: Network) -> float:
+    """Mean number of segments at cross-link nodes (degree >= 3)."""
+    deg = net.degrees()
+    return float(deg[deg >= 3].mean()) if (deg >= 3).any() else 0.0
+
+
+def crossings(X, E) -> int:
+    """Pairs of segments that cross in the plane without sharing a node."""
+    mid = 0.5 * (X[E[:, 0]] + X[E[:, 1]])
+    half = 0.5 * np.hypot(*(X[E[:, 1]] - X[E[:, 0]]).T)
+    pairs = cKDTree(mid).query_pairs(2 * half.max(), output_type="ndarray")
+    if len(pairs) == 0:
+        return 0
+    i, j = pairs[:, 0], pairs[:, 1]
+    share = (E[i, 0] == E[j, 0]) | (E[i, 0] == E[j, 1]) | (E[i, 1] == E[j, 0]) | \
+        (E[i, 1] == E[j, 1])
+    i, j = i[~share], j[~share]
+    p1, p2, q1, q2 = X[E[i, 0]], X[E[i, 1]], X[E[j, 0]], X[E[j, 1]]
+
+    def orient(a, b, c):
+        return np.sign((b[:, 0] - a[:, 0]) * (c[:, 1] - a[:, 1])
+                       - (b[:, 1] - a[:, 1]) * (c[:, 0] - a[:, 0]))
+    cross = (orient(p1, p2, q1) * orient(p1, p2, q2) < 0) & \
+            (orient(q1, q2, p1) * orient(q1, q2, p2) < 0)
+    return int(cross.sum())
+
+
+def statistics(net: Network) -> dict:
+    """network.json statistics; lengths in L_f, density in nodes per L_f^2."""
+    lengths = net.lengths()
+    deg = net.degrees()
+    d = net.nodes[net.segments[:, 1]] - net.nodes[net.segments[:, 0]]
+    phi = np.arctan2(d[:, 1], d[:, 0])
+    area = net.domain_size**2 - np.pi * net.radius**2
+    return {
+        "n_nodes": int(len(net.nodes)),
+        "n_segments": int(len(net.segments)),
+        "mean_connectivity": statistics_connectivity(net),
+        "connectivity_definition": "mean number of segments at cross-link nodes (degree >= 3)",
+        "mean_degree_all_nodes": float(deg.mean()),
+        "degree_histogram": {str(k): int(v) for k, v in enumerate(np.bincount(deg)) if v},
+        "segment_length": {"mean": float(lengths.mean()), "std": float(lengths.std()),
+                           "min": float(lengths.min()), "max": float(lengths.max())},
+        "total_length": float(lengths.sum()),
+        "domain_size": float(net.domain_size),
+        "density": {"nodes_per_area": float(len(net.nodes) / area),
+                    "length_per_area": float(lengths.sum() / area)},
+        "isotropy": float(np.mean(np.cos(2 * phi))),
+        "isotropy_sin": float(np.mean(np.sin(2 * phi))),
+        "n_crossings": crossings(net.nodes, net.segments),
+        "n_attachment_nodes": int(len(net.attachment)),
+        "inclusion": {"center": list(net.center), "diameter": 2 * net.radius},
+        "duplicate_nodes": int(len(net.nodes) - len(np.unique(net.nodes, axis=0))),
+        **net.report,
+    }
+

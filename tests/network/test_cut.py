@@ -1,0 +1,60 @@
+"""Inclusion cut rules on hand-built networks (unit disk at the origin, D = 2)."""
+import numpy as np
+import pytest
+
+from fenics_fiber.network.cut import cut_inclusion
+
+from fenics_fiber.network.graph import Network, NetworkError
+
+
+def net(nodes, segments):
+    return Network(np.array(nodes, float), np.array(segments), domain_size=10.0)
+
+
+def test_inside_deleted_crossing_cut_and_attached():
+    # 0-1 wholly inside; 1-2 crosses the circle; 2-3 outside, joined to the cut segment
+    n = net([[-0.5, 0], [0.5, 0], [2, 0], [3, 0]], [[0, 1], [1, 2], [2, 3]])
+    out = cut_inclusion(n, 2.0, 0.05)
+    assert out.report["removed_inside_segments"] == 1 and out.report["cut_segments"] == 1
+    assert len(out.segments) == 2 and len(out.attachment) == 1
+    p = out.nodes[out.attachment[0]]
+    assert np.hypot(*p) == pytest.approx(1.0, abs=1e-14) and p[0] == pytest.approx(1.0)
+
+
+def test_chord_through_disk_kept_and_not_attached():
+    # 0-1 passes through the disk with both ends outside; 2-3 crosses the circle (attachment)
+    n = net([[-2, 0.1], [2, 0.1], [0, 0.5], [0, 3]], [[0, 1], [2, 3], [1, 3]])
+    out = cut_inclusion(n, 2.0, 0.05)
+    assert out.report["passing_segments"] == 1
+    a = out.nodes[out.attachment]
+    assert len(a) == 1 and a[0] == pytest.approx([0, 1.0])
+    lengths = sorted(out.lengths())
+    assert lengths[-1] == pytest.approx(4.0)                  # the passing segment, intact
+
+
+def test_outside_end_near_circle_is_snapped_not_stubbed():
+    n = net([[0, 0], [1.02, 0], [3, 0]], [[0, 1], [1, 2]])
+    out = cut_inclusion(n, 2.0, 0.05)
+    assert out.report["snapped_attachment_nodes"] == 1
+    assert out.nodes[out.attachment[0]] == pytest.approx([1.0, 0.0])
+    assert out.lengths().min() >= 0.05
+
+
+def test_cut_points_closer_than_min_segment_merge():
+    n = net([[0, 0], [3, 0.0], [3, 0.05]], [[0, 1], [0, 2]])
+    out = cut_inclusion(n, 2.0, 0.05)
+    assert len(out.attachment) == 1 and len(out.segments) == 2
+
+
+def test_clusters_without_attachment_are_dropped():
+    n = net([[0, 0], [2, 0], [5, 5], [6, 5], [6, 6]], [[0, 1], [2, 3], [3, 4]])
+    out = cut_inclusion(n, 2.0, 0.05)
+    assert out.report["dropped_clusters"] == 1 and out.report["dropped_cluster_segments"] == 2
+    assert len(out.segments) == 1
+
+
+def test_no_attachment_is_an_error_naming_the_key():
+    n = net([[2, 0], [3, 0]], [[0, 1]])
+    with pytest.raises(NetworkError) as err:
+        cut_inclusion(n, 2.0, 0.05)
+    assert err.value.key == "inclusion.diameter"
