@@ -24,7 +24,8 @@ from fenics_fiber import compat
 from fenics_fiber.network.cut import scene_network
 from fenics_fiber.network.statistics import statistics as network_statistics
 from fenics_fiber.experiment.branch_store import MARK_TOL, BranchStore, content_hash
-from fenics_fiber.solver.continuation import Continuation, ContinuationError, State, Stats
+from fenics_fiber.solver.continuation import Continuation
+from fenics_fiber.solver.records import ContinuationError, State, Stats
 from fenics_fiber.io.files import save_arrays
 from fenics_fiber.io.xdmf import BeamXDMF
 from fenics_fiber.network.files import save_network
@@ -348,7 +349,7 @@ class NetworkProgram:
                 self.store.write(self._record(name, phase, level, start_hash, "partial", None,
                                               all_states, done, counts, elapsed))
         except ContinuationError as err:
-            error = {"message": str(err), "load": err.load, "last_converged_load": err.last_load}
+            error = err.to_dict()
             self.progress(f"  {name}: STOPPED: {err}")
         if xdmf is not None:
             xdmf.close()

@@ -17,7 +17,8 @@ from petsc4py import PETSc
 from fenics_fiber.model import beam
 from fenics_fiber import compat
 from fenics_fiber.model import geometry
-from fenics_fiber.solver.continuation import Continuation, ContinuationError
+from fenics_fiber.solver.continuation import Continuation
+from fenics_fiber.solver.records import ContinuationError
 from fenics_fiber.io.xdmf import BeamXDMF
 from fenics_fiber.verification.elastica import column_critical_load
 
@@ -166,7 +167,7 @@ def run(scene: dict, out: Path, comm=MPI.COMM_WORLD) -> dict:
     try:
         cont.run(1.0, 0.0)
     except ContinuationError as err:
-        error = {"message": str(err), "load": err.load, "last_converged_load": err.last_load}
+        error = err.to_dict()
     timing["solve"] = time.perf_counter() - t0
     if xdmf is not None:
         xdmf.close()

@@ -13,10 +13,8 @@ eigenvalue) and the unstable state is left along the critical eigenvector (branc
 """
 from __future__ import annotations
 
-import copy
-import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import dolfinx.fem
 import dolfinx.fem.petsc
@@ -25,172 +23,40 @@ import scipy.optimize
 from petsc4py import PETSc
 
 from fenics_fiber import compat
+from fenics_fiber.solver.events import handle_events
+from fenics_fiber.solver.problem import EquilibriumProblem
+from fenics_fiber.solver.records import ContinuationError, State, Stats
 from fenics_fiber.solver.stability import InertiaCounter, lowest_modes
+from fenics_fiber.solver.steps import StepControl
 
-
-class ContinuationError(RuntimeError):
-    """The solver could not pass a load level; the last converged state is kept."""
-
-    def __init__(self, message: str, load: float, last_load: float):
-        super().__init__(message)
-        self.load = load
-        self.last_load = last_load
-
-
-class BeamProblem(compat.nonlinear_problem_class()):
-    """Residual F(w) - lam f_ref + mu D (w - anchor) for dolfinx's NewtonSolver.
-
-    The last term is off (mu = 0) except in the proximal iteration (D = identity on free
-    dofs) and in implicit dynamics (D = lumped mass on free dofs). `ports` = (dofs, S, target)
-    adds the linear port energy 1/2 (w[dofs] - target(lam))^T S (w[dofs] - target(lam)) of a
-    condensed elastic body (the compliant inclusion)."""
-
-    def __init__(self, forms, bcs, f_ref: PETSc.Vec | None, ports=None, **kwargs):
-        super().__init__(forms.residual, forms.w, bcs, forms.jacobian, **kwargs)
-        self.forms = forms
-        self.f_ref = f_ref
-        self.ports = ports
-        self.timing = {"residual": 0.0, "jacobian": 0.0}   # assembly wall seconds
-        self.lam = 0.0
-        self.mu = 0.0
-        self.anchor = None
-        self.free_mask = None
-        self.metric = None      # D as a vector (free dofs only)
-        self._diagonal = None   # work vector for mu D
-
-    def F(self, x, b):
-        t0 = time.perf_counter()
-        super().F(x, b)
-        if self.f_ref is not None and self.lam != 0.0:
-            b.axpy(-self.lam, self.f_ref)
-        if self.mu:
-            d = x.copy()
-            d.axpy(-1.0, self.anchor)
-            d.pointwiseMult(d, self.metric)
-            b.axpy(self.mu, d)
-            d.destroy()
-        if self.ports is not None:
-            dofs, S, target = self.ports
-            b.setValues(dofs, S @ (x.getValues(dofs) - target(self.lam)),
-                        addv=PETSc.InsertMode.ADD_VALUES)
-            b.assemble()
-        self.timing["residual"] += time.perf_counter() - t0
-
-    def J(self, x, A):
-        t0 = time.perf_counter()
-        super().J(x, A)
-        if self.ports is not None:
-            dofs, S, _ = self.ports
-            A.setOption(PETSc.Mat.Option.NEW_NONZERO_ALLOCATION_ERR, False)
-            A.setValues(dofs, dofs, S, addv=PETSc.InsertMode.ADD_VALUES)
-            A.assemble()
-        if self.mu:
-            # one work vector: a temporary Vec per Jacobian (metric * mu) leaked ~1 vector of
-            # memory per Newton iteration in long dynamic runs
-            if self._diagonal is None:
-                self._diagonal = self.metric.duplicate()
-            self._diagonal.array[:] = self.mu * self.metric.array
-            A.setDiagonal(self._diagonal, addv=PETSc.InsertMode.ADD_VALUES)
-            A.assemble()
-        self.timing["jacobian"] += time.perf_counter() - t0
-
-
-@dataclass
-class State:
-    """One accepted equilibrium with its certificate."""
-    load: float
-    energy: float                 # strain energy
-    potential: float              # strain energy - lam f_ref . w
-    residual: float               # undamped static residual norm (free dofs)
-    residual_scale: float         # norm of the internal force vector (reactions included)
-    displacement_error_bound: float | None   # residual / |lowest eigenvalue| (serial)
-    newton_correction: float | None          # max |K^-1 r|: estimated distance to equilibrium
-    negative_eigenvalues: int | None
-    min_eigenvalue: float | None
-    iterations: int
-    step: float
-    how: str = "newton"           # initial | newton | proximal | branch_switch
-    certified: bool = False       # Newton correction <= displacement_tol (else rel. residual)
-    stable: bool | None = None
-    extra: dict = field(default_factory=dict)   # scene observables (tip, apex, ...)
-
-    def to_dict(self) -> dict:
-        d = {k: v for k, v in self.__dict__.items() if k != "extra"}
-        d.update(self.extra)
-        return d
-
-    @classmethod
-    def from_dict(cls, d: dict) -> "State":
-        """The State of a to_dict() record (fields by name, the rest as extra)."""
-        names = set(cls.__dataclass_fields__) - {"extra"}
-        return cls(**{k: d[k] for k in names if k in d},
-                   extra={k: v for k, v in d.items() if k not in names})
-
-
-@dataclass
-class Stats:
-    steps: int = 0
-    newton_iterations: int = 0
-    cutbacks: int = 0
-    failed_solves: int = 0
-    proximal_activations: int = 0
-    proximal_iterations: int = 0
-    branch_switches: int = 0
-    critical_points: list = field(default_factory=list)
-    events: list = field(default_factory=list)
-    timing: dict = field(default_factory=lambda: {
-        "newton": 0.0, "newton.residual": 0.0, "newton.jacobian": 0.0, "certificate": 0.0,
-        "critical_search": 0.0})
-
-    def summary(self, dofs: int) -> dict:
-        """The results document's `solver` entry."""
-        return dict(self.__dict__) | {"dofs": dofs}
-
-    def snapshot(self) -> "Stats":
-        return Stats(**copy.deepcopy(self.__dict__))
-
-    def since(self, earlier: "Stats") -> "Stats":
-        """What was counted after `earlier` (a snapshot of these stats)."""
-        return Stats(**{k: _difference(v, getattr(earlier, k))
-                        for k, v in self.__dict__.items()})
-
-    def to_dict(self) -> dict:
-        return copy.deepcopy(self.__dict__)
-
-    @classmethod
-    def total(cls, parts: list[dict]) -> "Stats":
-        """The sum of Stats.to_dict() records (counts added, lists joined, timing added)."""
-        out = cls()
-        for part in parts:
-            for k, v in part.items():
-                setattr(out, k, _sum(getattr(out, k), v))
-        return out
-
-
-def _difference(now, before):
-    if isinstance(now, dict):
-        return {k: now[k] - before.get(k, 0.0) for k in now}
-    if isinstance(now, list):
-        return copy.deepcopy(now[len(before):])
-    return now - before
-
-
-def _sum(a, b):
-    if isinstance(a, dict):
-        return {k: a.get(k, 0.0) + b.get(k, 0.0) for k in a.keys() | b.keys()}
-    if isinstance(a, list):
-        return a + copy.deepcopy(b)
-    return a + b
+MIN_INCREMENT = 1e-4      # L: floor of the predicted increment in the path-jump test
+CRITICAL_OFFSET = 0.1     # a switch starts this fraction of the step past the critical load
+RESTARTS = ("branch_switch", "event")   # states after which the predictor starts afresh
+# the proximal iteration (_proximal, _proximal_round)
+PROXIMAL_ROUNDS = 3       # proximal + polish rounds before giving up
+PROXIMAL_ITERATIONS = 500  # inner solves per round
+PROXIMAL_MU_CAP = 1e6     # x mean|diag K|: mu beyond this means no progress is possible
+PROXIMAL_MU_UP = 10.0     # mu grows by this after a failed inner solve
+PROXIMAL_MU_DOWN_FAST = 0.25   # mu shrinks by this after an inner solve of <= 3 iterations
+PROXIMAL_MU_DOWN = 0.5    # ... and by this otherwise
+PROXIMAL_FLOOR = 1e-10    # x mean|diag K|: lower bound of mu besides 2 |lambda_min|
+PROXIMAL_TOL = 1e-9       # x max(|w|, 1): the iteration has stopped moving
+AITKEN_WINDOW = 5         # moves whose ratio must be steady (within 0.01) before a jump
 
 
 class Continuation:
+    """Static continuation of one model: single solves (solve_at, relax, the proximal
+    fallback), the certificate of a state (certify), critical points and branch switching,
+    and the path (run). States are collected in `states`; counts in `stats`."""
+
     def __init__(self, forms, bcs, set_load, f_ref, opts: dict, comm, form_options=None,
-                 on_accept=None, ports=None):
+                 on_accept=None, ports=None, event_hook=None):
         self.forms, self.bcs, self.set_load, self.opts, self.comm = forms, bcs, set_load, opts, comm
         self.on_accept = on_accept
+        self.event_hook = event_hook      # fenics_fiber.solver.events.EventHook or None
         self.w = forms.w
         self.x = compat.petsc_vec(self.w)
-        self.problem = BeamProblem(forms, bcs, f_ref, ports,
+        self.problem = EquilibriumProblem(forms, bcs, f_ref, ports,
                                    **compat.nonlinear_problem_kwargs(form_options))
         self.newton = compat.newton_solver(comm, self.problem)
         self.newton.convergence_criterion = "incremental"
@@ -284,11 +150,11 @@ class Continuation:
             self.free.size else 1.0
         if curvature is None and self.serial:
             curvature = lowest_modes(A, self.free, 1)[0][0]
-        floor = max(2.0 * abs(curvature or 0.0), 1e-10 * diag_mean)
+        floor = max(2.0 * abs(curvature or 0.0), PROXIMAL_FLOOR * diag_mean)
         mu = max(self.opts["proximal_weight"] * diag_mean, floor)
         p.anchor = self.x.copy()
         total = 0
-        for _round in range(3):
+        for _round in range(PROXIMAL_ROUNDS):
             ok, n, mu = self._proximal_round(lam, mu, floor, diag_mean)
             total += n
             if not ok:
@@ -313,18 +179,18 @@ class Continuation:
         """Proximal iterations until w stops moving; returns (ok, Newton iterations, mu)."""
         p = self.problem
         total, moves = 0, []
-        tol = 1e-9 * max(np.linalg.norm(self.x.array), 1.0)
+        tol = PROXIMAL_TOL * max(np.linalg.norm(self.x.array), 1.0)
         try:
-            for _ in range(500):
+            for _ in range(PROXIMAL_ITERATIONS):
                 p.anchor.array[:] = self.x.array
                 p.mu = mu
                 ok, n = self.solve_at(lam)
                 total += n
                 if not ok:
                     self.x.array[:] = p.anchor.array
-                    mu *= 10.0
+                    mu *= PROXIMAL_MU_UP
                     moves.clear()
-                    if mu > 1e6 * diag_mean:
+                    if mu > PROXIMAL_MU_CAP * diag_mean:
                         return False, total, mu
                     continue
                 move = np.linalg.norm(self.x.array - p.anchor.array)
@@ -333,12 +199,12 @@ class Continuation:
                 remaining = move * q / (1.0 - q) if 0.0 < q < 1.0 else move
                 if move < tol and remaining < 10 * tol:
                     break
-                steady = len(moves) > 5 and mu == floor and 0.5 < q < 0.999 and all(
-                    abs(moves[-k] / moves[-k - 1] - q) < 0.01 for k in range(2, 5))
+                steady = len(moves) > AITKEN_WINDOW and mu == floor and 0.5 < q < 0.999 and all(
+                    abs(moves[-k] / moves[-k - 1] - q) < 0.01 for k in range(2, AITKEN_WINDOW))
                 if steady:            # Aitken: jump ahead along the creeping direction
                     self.x.array[:] += (self.x.array - p.anchor.array) * (q / (1.0 - q))
                     moves.clear()
-                mu = max(mu * (0.25 if n <= 3 else 0.5), floor)
+                mu = max(mu * (PROXIMAL_MU_DOWN_FAST if n <= 3 else PROXIMAL_MU_DOWN), floor)
         finally:
             p.mu = 0.0
         return True, total, mu
@@ -454,113 +320,153 @@ class Continuation:
 
     # -- the path --------------------------------------------------------------------------
     def run(self, lam_end: float, lam_start: float | None = None) -> list[State]:
-        """Continue from the current state at lam_start (default: last load) to lam_end."""
-        o = self.opts
+        """Continue from the current state at lam_start (default: last load) to lam_end.
+
+        Each step: predict and correct (_predict_correct); on failure cut the step or fall
+        back on the proximal iteration (_on_failure); certify; retry a step that lost
+        stability shorter (_retry_shorter), else locate the critical point and switch branch
+        (_on_stability_change); let the event hook act (_events_at); accept (_accept)."""
         lam = self.lam if lam_start is None else lam_start
-        span = lam_end - lam
-        if span == 0:
+        if lam_end == lam:
             return self.states
-        sign = math.copysign(1.0, span)
-        total = abs(span)
-        step = min(1.0 / o["steps"], o["max_step"]) * total
-        prev_x, prev_step = None, None
-        retries, step_before_retries = 0, step
+        ctrl = StepControl.from_options(self.opts, lam, lam_end)
+        path = _PathMemory()
         if not self.states:
-            self.set_load(lam)
-            self.problem.lam = lam
-            self.states.append(self.certify(lam, 0, 0.0, "initial"))
-            if self.on_accept is not None:
-                self.on_accept(self.states[-1])
-        while sign * (lam_end - lam) > 1e-14 * total:
-            step = min(step, abs(lam_end - lam), o["max_step"] * total)
-            target = lam_end if abs(lam_end - lam) - step <= 1e-12 * total else lam + sign * step
+            self._accept_initial(lam)
+        while not ctrl.done(lam):
+            target = ctrl.next_target(lam)
             x_conv = self.x.array.copy()
-            x_pred = x_conv if prev_x is None else x_conv + (step / prev_step) * (x_conv - prev_x)
-            self.x.array[:] = x_pred
-            ok, n = self.solve_at(target)
-            how = "newton"
-            if ok and prev_x is not None and step * o["cut"] >= o["min_step"] * total:
-                # a corrector longer than the predicted increment means Newton left the path
-                # (e.g. jumped to another branch): take a shorter step instead
-                correction = np.abs(self.x.array - x_pred).max()
-                increment = np.abs(x_pred - x_conv).max()
-                if correction > o["corrector_ratio"] * max(increment, 1e-4):
-                    self.stats.events.append({"event": "path_jump_rejected", "load": target})
-                    ok = False
+            ok, n, how = self._predict_correct(target, ctrl, path, x_conv)
             if not ok:
                 self.x.array[:] = x_conv
-                if step * o["cut"] >= o["min_step"] * total:
-                    step *= o["cut"]
+                if ctrl.can_cut():
+                    ctrl.cut_back()
                     self.stats.cutbacks += 1
                     continue
-                if o["stabilisation"] == "proximal":
-                    ok, n = self._proximal(target)
-                    how = "proximal"
-                    # plain Newton found no equilibrium near the path even at the minimum
-                    # step: if the proximal one did, the path jumped (a snap)
-                    self.stats.events.append({
-                        "event": "snap" if ok else "proximal_failed", "load": target,
-                        "from_load": lam, "jump": float(np.abs(self.x.array - x_conv).max())
-                        if ok else None})
-                if not ok:
-                    self.x.array[:] = x_conv
-                    self.set_load(lam)
-                    raise ContinuationError(
-                        f"no converged equilibrium at load {target:.8g} (last converged "
-                        f"{lam:.8g}) at the minimum step {o['min_step']:g}"
-                        + (" even with the proximal stabilisation" if how == "proximal" else ""),
-                        target, lam)
-            state = self.certify(target, n, step, how)
-            last = self.states[-1]
-            lost_stability = (state.negative_eigenvalues or 0) > (last.negative_eigenvalues or 0)
-            if lost_stability and retries < o["stability_retries"] and \
-                    step * o["cut"] >= o["min_step"] * total:
-                # a long step may have jumped onto another (unstable) branch: retry shorter
-                # before calling it a critical point of the path
-                if retries == 0:
-                    step_before_retries = step
-                retries += 1
-                self.stats.cutbacks += 1
-                self.x.array[:] = x_conv
-                step *= o["cut"]
+                n, how = self._on_failure(target, lam, x_conv)
+            state = self.certify(target, n, ctrl.step, how)
+            if self._retry_shorter(state, path, ctrl, x_conv):
                 continue
-            retries = 0
-            if lost_stability:
-                found = self._locate_critical(lam, x_conv, target)
-                crit = found["load"]
-                self.stats.critical_points.append(
-                    {"bracket": [lam, target], **found,
-                     "negative_eigenvalues": [last.negative_eigenvalues,
-                                              state.negative_eigenvalues]})
-                if crit is not None and o["branch_switching"]:
-                    # leave the unstable path just past the critical point, where the new
-                    # branch is close; the rest of the step follows on the new branch
-                    near = crit + (target - crit) * 0.1
-                    self.x.array[:] = x_conv
-                    if self.solve_at(near)[0]:
-                        step, target = abs(near - lam), near
-                        state = self.certify(target, n, step, how)
-                    else:
-                        self.x.array[:] = x_conv
-                        self.solve_at(target)
-            if state.negative_eigenvalues:
-                switched = self._switch_branch(state)
-                self.stats.events.append({"event": "branch_switch" if switched else
-                                          "unstable_state", "load": target})
-                if switched is not None:
-                    state = switched
-                    step = max(step, step_before_retries)   # the retries were for the path
-            if not state.certified:
-                self.stats.events.append({"event": "uncertified", "load": target,
-                                          "residual": state.residual})
-            # no extrapolation across a jump to another branch
-            prev_x, prev_step = (None, None) if state.how == "branch_switch" else (x_conv, step)
-            self.states.append(state)
-            self.stats.steps += 1
-            lam = target
-            self.lam = lam
-            if self.on_accept is not None:
-                self.on_accept(state)
-            if how == "newton" and n <= o["fast_iterations"]:
-                step *= o["grow"]
+            state = self._on_stability_change(state, lam, x_conv, n, how, ctrl, path)
+            state = self._events_at(state, lam, x_conv)
+            lam = self._accept(state, path, x_conv, ctrl)
+            ctrl.accepted(how, n)
         return self.states
+
+    def _accept_initial(self, lam: float):
+        self.set_load(lam)
+        self.problem.lam = lam
+        self.states.append(self.certify(lam, 0, 0.0, "initial"))
+        if self.on_accept is not None:
+            self.on_accept(self.states[-1])
+
+    def _predict_correct(self, target, ctrl, path, x_conv) -> tuple[bool, int, str]:
+        """Linear extrapolation from the last two states, then Newton; a corrector longer than
+        the predicted increment means Newton left the path (e.g. jumped to another branch)."""
+        step = ctrl.step
+        x_pred = x_conv if path.prev_x is None else \
+            x_conv + (step / path.prev_step) * (x_conv - path.prev_x)
+        self.x.array[:] = x_pred
+        ok, n = self.solve_at(target)
+        if ok and path.prev_x is not None and ctrl.can_cut():
+            correction = np.abs(self.x.array - x_pred).max()
+            increment = np.abs(x_pred - x_conv).max()
+            if correction > self.opts["corrector_ratio"] * max(increment, MIN_INCREMENT):
+                self.stats.events.append({"event": "path_jump_rejected", "load": target})
+                ok = False
+        return ok, n, "newton"
+
+    def _on_failure(self, target, lam, x_conv) -> tuple[int, str]:
+        """Plain Newton failed at the smallest step: the proximal iteration, or stop."""
+        ok, n, how = False, 0, "newton"
+        if self.opts["stabilisation"] == "proximal":
+            ok, n = self._proximal(target)
+            how = "proximal"
+            # plain Newton found no equilibrium near the path even at the minimum step: if
+            # the proximal one did, the path jumped (a snap)
+            self.stats.events.append({
+                "event": "snap" if ok else "proximal_failed", "load": target, "from_load": lam,
+                "jump": float(np.abs(self.x.array - x_conv).max()) if ok else None})
+        if not ok:
+            self.x.array[:] = x_conv
+            self.set_load(lam)
+            raise ContinuationError(
+                f"no converged equilibrium at load {target:.8g} (last converged {lam:.8g}) at "
+                f"the minimum step {self.opts['min_step']:g}"
+                + (" even with the proximal stabilisation" if how == "proximal" else ""),
+                target, lam)
+        return n, how
+
+    def _retry_shorter(self, state, path, ctrl, x_conv) -> bool:
+        """A long step may have jumped onto another (unstable) branch: retry it shorter
+        before calling it a critical point of the path. True: the step is to be redone."""
+        path.lost_stability = (state.negative_eigenvalues or 0) > \
+            (self.states[-1].negative_eigenvalues or 0)
+        if path.lost_stability and path.retries < self.opts["stability_retries"] and \
+                ctrl.can_cut():
+            ctrl.retry_shorter(first=path.retries == 0)
+            path.retries += 1
+            self.stats.cutbacks += 1
+            self.x.array[:] = x_conv
+            return True
+        path.retries = 0
+        return False
+
+    def _on_stability_change(self, state, lam, x_conv, n, how, ctrl, path) -> State:
+        """Locate a critical point that was passed, and leave an unstable state."""
+        if path.lost_stability:
+            found = self._locate_critical(lam, x_conv, state.load)
+            crit = found["load"]
+            self.stats.critical_points.append(
+                {"bracket": [lam, state.load], **found,
+                 "negative_eigenvalues": [self.states[-1].negative_eigenvalues,
+                                          state.negative_eigenvalues]})
+            if crit is not None and self.opts["branch_switching"]:
+                # leave the unstable path just past the critical point, where the new branch
+                # is close; the rest of the step follows on the new branch
+                near = crit + (state.load - crit) * CRITICAL_OFFSET
+                self.x.array[:] = x_conv
+                if self.solve_at(near)[0]:
+                    ctrl.set(abs(near - lam))
+                    state = self.certify(near, n, ctrl.step, how)
+                else:
+                    self.x.array[:] = x_conv
+                    self.solve_at(state.load)
+        if state.negative_eigenvalues:
+            switched = self._switch_branch(state)
+            self.stats.events.append({"event": "branch_switch" if switched else
+                                      "unstable_state", "load": state.load})
+            if switched is not None:
+                state = switched
+                ctrl.restore_after_switch()
+        if not state.certified:
+            self.stats.events.append({"event": "uncertified", "load": state.load,
+                                      "residual": state.residual})
+        return state
+
+    def _events_at(self, state, lam, x_conv) -> State:
+        """The event hook between converged steps (fenics_fiber.solver.events)."""
+        if self.event_hook is None:
+            return state
+        return handle_events(self, self.event_hook, state, lam, x_conv)
+
+    def _accept(self, state, path, x_conv, ctrl) -> float:
+        """Record the state; no extrapolation across a jump to another branch or an event."""
+        path.prev_x, path.prev_step = (None, None) if state.how in RESTARTS else \
+            (x_conv, ctrl.step)
+        self.states.append(state)
+        self.stats.steps += 1
+        self.lam = state.load
+        if self.on_accept is not None:
+            self.on_accept(state)
+        return state.load
+
+
+@dataclass
+class _PathMemory:
+    """What one run() call remembers between steps: the predictor's last state and step, and
+    the stability retries of the current step."""
+    prev_x: np.ndarray | None = None
+    prev_step: float | None = None
+    retries: int = 0
+    lost_stability: bool = False
