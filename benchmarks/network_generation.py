@@ -15,8 +15,7 @@ ROOT = Path(__file__).resolve().parent.parent
 
 
 def one(size: float) -> dict:
-    from fenics_fiber import scene
-    from fenics_fiber import network
+    from fenics_fiber import network, scene
     from fenics_fiber.network.mesh import mesh_network
     s = scene.load(ROOT / "scenes" / "paper.toml", [f"network.domain_size={size}"])
     p = s["network"]

@@ -16,8 +16,8 @@ ROOT = Path(__file__).resolve().parent.parent
 
 
 def panel(ax, data, t, title, window, vmax, radius):
-    from matplotlib.collections import LineCollection
     import matplotlib.pyplot as plt
+    from matplotlib.collections import LineCollection
     u = dict(data["series"]["u"])[t][:, :2]
     xi = dict(data["series"]["excess_length"])[t].ravel()
     pos = data["x"] + u
@@ -41,6 +41,7 @@ def render(run: Path, level: float, window: float = 4.0):
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+
     from fenics_fiber.io.xdmf import read_xdmf
     c = read_xdmf(run / "xdmf" / "contraction.xdmf")
     r = read_xdmf(run / "xdmf" / f"recovery_{level:.4f}.xdmf")

@@ -15,9 +15,9 @@ from fenics_fiber import __version__
 from fenics_fiber.experiment.branch_store import RunConflict
 from fenics_fiber.experiment.budget import DiskError
 from fenics_fiber.io.files import DamagedFile
+from fenics_fiber.io.study_files import StudyError
 from fenics_fiber.network.graph import NetworkError
 from fenics_fiber.scene import SceneError
-from fenics_fiber.io.study_files import StudyError
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -70,14 +70,16 @@ def output_dir(out: str) -> Path:
 
 
 def run_command(scene_path: str, overrides: list[str], out: str) -> int:
-    from fenics_fiber.experiment import budget
+    """`fenics-fiber run`: one scene into DIR (results.json, states, XDMF); exit 0, or 3 when a
+    load could not be passed."""
     from fenics_fiber import scene as scene_mod
+    from fenics_fiber.experiment import budget
     resolved = scene_mod.load(scene_path, overrides)   # bad input fails before MPI starts
     out_dir = output_dir(out)
     budget.check(resolved, out_dir)
     _quiet()
-    from fenics_fiber.io.results import results_document
     from fenics_fiber.io.files import write_json
+    from fenics_fiber.io.results import results_document
     t0 = time.perf_counter()
     if resolved["geometry"]["type"] == "network":
         from fenics_fiber.experiment import network_program
@@ -101,6 +103,8 @@ def run_command(scene_path: str, overrides: list[str], out: str) -> int:
 
 
 def network_command(scene_path: str, overrides: list[str], out: str, mesh: bool) -> int:
+    """`fenics-fiber network`: generate (or load) and cut a scene's network; write its geometry,
+    statistics, picture and mesh."""
     from fenics_fiber import scene as scene_mod
     resolved = scene_mod.load(scene_path, overrides)
     if resolved["geometry"]["type"] != "network":
@@ -138,12 +142,15 @@ def network_command(scene_path: str, overrides: list[str], out: str, mesh: bool)
 
 def study_command(scene_path: str, overrides: list[str], out: str,
                   metrics_only: bool = False) -> int:
+    """`fenics-fiber study`: the seeds of a scene on the MPI ranks, then study.json; exit 3 when a
+    seed failed."""
     from fenics_fiber import scene as scene_mod
     resolved = scene_mod.load(scene_path, overrides)
     if resolved["geometry"]["type"] != "network":
         raise SceneError("geometry.type", "the study command needs geometry.type = 'network'",
                          resolved["geometry"]["type"])
     from mpi4py import MPI
+
     from fenics_fiber.experiment import budget
     from fenics_fiber.experiment.study import run_study
     from fenics_fiber.io.study_files import check_study_dir
@@ -178,6 +185,7 @@ def study_command(scene_path: str, overrides: list[str], out: str,
 
 
 def figures_command(study_dir: str) -> int:
+    """`fenics-fiber figures`: the paper's figures from a study directory."""
     from fenics_fiber.analysis.figures import draw_all
     written = draw_all(Path(study_dir))
     print(f"figures: wrote {len(written)} files to {Path(study_dir) / 'figures'}")
@@ -196,6 +204,7 @@ def _quiet():
 
 
 def main(argv: list[str] | None = None) -> int:
+    """The command line; every input or file error is one line on stderr and exit 2."""
     args = _parser().parse_args(argv)
     try:
         if args.command == "scene-keys":

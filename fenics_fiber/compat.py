@@ -5,13 +5,12 @@ dolfinx version.
 """
 from __future__ import annotations
 
-import numpy as np
 import dolfinx
 import dolfinx.fem
 import dolfinx.fem.petsc
 import dolfinx.io
 import dolfinx.mesh
-import dolfinx.nls.petsc
+import numpy as np
 import ufl
 
 VERSION = tuple(int(p) for p in dolfinx.__version__.split(".")[:2])
@@ -54,23 +53,13 @@ def _options(form_options: dict | None, jit_options: dict | None) -> dict:
 
 
 def form(expr, form_options=None, jit_options=None):
+    """dolfinx.fem.form with the options under either release's keyword names."""
     return dolfinx.fem.form(expr, **_options(form_options, jit_options))
 
 
-def nonlinear_problem_class():
-    return dolfinx.fem.petsc.NonlinearProblem
-
-
 def nonlinear_problem_kwargs(form_options=None, jit_options=None) -> dict:
+    """NonlinearProblem's form and JIT option keywords of this release."""
     return _options(form_options, jit_options)
-
-
-def newton_solver(comm, problem):
-    return dolfinx.nls.petsc.NewtonSolver(comm, problem)
-
-
-def create_vector(compiled_linear_form):
-    return dolfinx.fem.petsc.create_vector(compiled_linear_form)
 
 
 def locate_vertex_dofs(V, vertices: np.ndarray) -> np.ndarray:
@@ -81,6 +70,7 @@ def locate_vertex_dofs(V, vertices: np.ndarray) -> np.ndarray:
 
 
 def interpolation_points(V):
+    """The element's interpolation points (a method in 0.5, a property later)."""
     pts = V.element.interpolation_points
     return pts() if callable(pts) else pts
 
@@ -144,11 +134,8 @@ def gmshio():
     return module
 
 
-def xdmf_file(comm, path, mode="w"):
-    return dolfinx.io.XDMFFile(comm, str(path), mode)
-
-
 def versions() -> dict:
+    """Versions of the numerical stack, for the provenance of every result."""
     from petsc4py import PETSc
     major, minor, sub = PETSc.Sys.getVersion()
     return {"dolfinx": dolfinx.__version__, "petsc": f"{major}.{minor}.{sub}",

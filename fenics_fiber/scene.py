@@ -31,6 +31,7 @@ class SceneError(ValueError):
 
 @dataclass(frozen=True)
 class Field:
+    """One scene key: accepted types, default, meaning and allowed values."""
     kind: type | tuple          # python type(s) accepted
     default: Any
     doc: str
@@ -255,6 +256,7 @@ SCHEMA: dict[str, dict[str, Field]] = {
 
 
 def defaults() -> dict:
+    """Every scene key at its default."""
     return {sec: {k: copy.deepcopy(f.default) for k, f in fields.items()}
             for sec, fields in SCHEMA.items()}
 
@@ -379,6 +381,7 @@ def parse_override(text: str) -> tuple[str, Any]:
 
 
 def apply_overrides(raw: dict, overrides: list[str]) -> dict:
+    """The raw scene with `section.key=value` overrides applied (not yet validated)."""
     raw = copy.deepcopy(raw)
     for text in overrides:
         key, value = parse_override(text)

@@ -4,7 +4,6 @@ import ast
 import re
 
 import networkx as nx
-
 from conftest import ROOT
 
 PACKAGE = ROOT / "fenics_fiber"

@@ -6,8 +6,8 @@ import subprocess
 import sys
 
 import pytest
-
 from conftest import ROOT, SCENES
+
 from fenics_fiber.io.files import write_json
 
 PAPER = str(SCENES / "paper.toml")

@@ -5,7 +5,6 @@ import sys
 
 import numpy as np
 import pytest
-
 from conftest import ROOT
 
 NO_PYVISTA = os.environ.get("FENICS_FIBER_NO_PYVISTA") == "1"   # set in the Debian-13 root only
@@ -14,6 +13,7 @@ NO_PYVISTA = os.environ.get("FENICS_FIBER_NO_PYVISTA") == "1"   # set in the Deb
 def test_xdmf_time_series_round_trip(run_scene):
     """The XDMF index lists one time per accepted state; its HDF5 arrays hold the solution."""
     import xml.etree.ElementTree as ET
+
     import h5py
     r = run_scene("cantilever", "load.alpha=10", xdmf=True)
     root = ET.parse(r["out"] / "beam.xdmf").getroot()

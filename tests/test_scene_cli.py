@@ -4,8 +4,8 @@ import subprocess
 import sys
 
 import pytest
-
 from conftest import ROOT, SCENES
+
 from fenics_fiber import scene
 from fenics_fiber.scene import SceneError
 

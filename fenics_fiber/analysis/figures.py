@@ -24,7 +24,7 @@ from fenics_fiber.io.results import lookup  # noqa: E402
 from fenics_fiber.io.study_files import read_study  # noqa: E402
 
 ROUND_OFF = 1e-9        # L_f: per-fiber defects below this are drawn as none (round-off)
-H = ("2.0", "1.0", "0.5")
+H = tuple(str(h) for h in m.REGIONS)      # region keys of the metrics documents
 
 
 def _arr(x):
@@ -32,6 +32,7 @@ def _arr(x):
 
 
 class Study:
+    """A study directory opened for drawing: its study.json (verified), radii, levels and colours."""
     def __init__(self, study_dir: Path):
         self.dir = Path(study_dir)
         self.doc = read_study(self.dir)
@@ -42,6 +43,7 @@ class Study:
         self.cmap = plt.get_cmap("viridis")
 
     def colour(self, eps):
+        """The colour of strain level eps (viridis over 0..max level)."""
         return self.cmap(self.norm(eps))
 
     def get(self, lv, path: str, stat="mean"):
@@ -50,6 +52,8 @@ class Study:
         return None if node is None else node.get(stat)
 
     def footer(self) -> str:
+        """The provenance line of every figure: versions, solver path and settings, seeds, flagged
+        states."""
         d, prov = self.doc, self.doc["provenance"]
         s = d["scene"]
         first = next(iter(prov.values()), {})
@@ -70,6 +74,8 @@ class Study:
                 f"seeds {d['completed_seeds']}; flagged reported states: {flagged}")
 
     def save(self, fig, name: str, written: list):
+        """Write fig as DIR/figures/NAME.png and .pdf with the provenance footer; appends the
+        paths to `written`."""
         for ax in fig.axes:
             ax.set_title(textwrap.fill(ax.get_title(), 60), fontsize=8)
         fig.text(0.01, 0.005, textwrap.fill(self.footer(), 130), fontsize=4.5, color="0.35",
@@ -83,6 +89,7 @@ class Study:
         plt.close(fig)
 
     def colourbar(self, fig, ax, label="$\\epsilon_r$"):
+        """A colour bar of eps_r beside ax."""
         sm = plt.cm.ScalarMappable(norm=self.norm, cmap=self.cmap)
         fig.colorbar(sm, ax=ax, label=label)
 
@@ -184,13 +191,13 @@ FORCE_COLOURS = np.array([(0.1, 0.35, 0.9, 1.0), (0.75, 0.75, 0.75, 1.0), (1.0, 
 ZONE_COLOURS = np.array([(0.6, 0.6, 0.6, 1), (0.85, 0.1, 0.75, 1), (0.95, 0.75, 0.0, 1)])
 
 
-def _maps(st: Study, written):
-    seeds = st.doc["completed_seeds"]
-    seed_dir = st.dir / f"seed_{seeds[0]}"
+def _seed_files(st: Study):
+    """The lowest seed's states, geometry and a state loader, every file verified first (a
+    damaged seed is refused before anything is drawn)."""
+    seed_dir = st.dir / f"seed_{st.doc['completed_seeds'][0]}"
     doc = read_json(seed_dir / "results.json", "results")
     if "files" not in doc:
         raise DamagedFile(seed_dir / "results.json", "not the results of a network run")
-    states = doc["states"]
     geo = m.FiberGeometry.from_arrays(load_arrays(seed_dir / "fibers.npz",
                                                   doc["files"].get("fibers.npz"),
                                                   "fiber geometry"))
@@ -198,8 +205,15 @@ def _maps(st: Study, written):
     def load(entry):
         return m.FiberState.from_arrays(load_arrays(seed_dir / entry["state_file"],
                                                     entry.get("state_sha256"), "state"))
-    for entry in states:                 # refuse a damaged seed before anything is drawn
+    for entry in doc["states"]:
         load(entry)
+    return doc["states"], geo, load
+
+
+def _maps(st: Study, written):
+    """The fiber maps of the lowest seed: tension, zones, recovery defects."""
+    seeds = st.doc["completed_seeds"]
+    states, geo, load = _seed_files(st)
     top = max(st.eps)
     contracted = [s for s in states if s["phase"] == "contraction" and abs(s["eps_r"] - top)
                   < 1e-9]
@@ -250,6 +264,8 @@ def _maps(st: Study, written):
 
 
 def draw_all(study_dir: Path) -> list[Path]:
+    """Draw every figure of a study directory into DIR/figures (PNG + PDF); returns the files
+    written."""
     st = Study(study_dir)
     w: list[Path] = []
     _maps(st, w)              # first: it verifies the seed's files before anything is drawn

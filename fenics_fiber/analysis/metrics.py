@@ -1,4 +1,4 @@
-"""Memory metrics of a fiber network around an inclusion (DESIGN.md section 3; docs/metrics.md).
+"""Memory metrics of a fiber network around an inclusion (definitions: docs/metrics.md).
 
 Pure numpy/scipy on saved states: nothing here solves or needs dolfinx. Lengths in L_f, the
 inclusion centre c and radius R; every position and distance is Lagrangian (reference
@@ -14,6 +14,7 @@ import numpy as np
 from scipy.interpolate import griddata
 from scipy.spatial import cKDTree
 
+REGIONS = (2.0, 1.0, 0.5)  # L_f: sizes h of the regions of interest beyond the inclusion
 DR = 0.5                  # L_f: bin width
 SAMPLE_SPACING = 0.05     # L_f: largest spacing of the material points along a fiber
 BANDWIDTH = 0.25          # L_f: Gaussian kernel of the density estimate
@@ -23,10 +24,12 @@ GRID = 64                 # points per side of the heterogeneity grid
 
 # ---------------------------------------------------------------------------- radial profiles
 def bin_edges(r_max: float, dr: float = DR) -> np.ndarray:
+    """Radial bin edges 0, dr, ..., r_max (L_f from the inclusion surface)."""
     return np.arange(0.0, r_max + 0.5 * dr, dr)
 
 
 def bin_centres(edges: np.ndarray) -> np.ndarray:
+    """Centres of radial bins."""
     return 0.5 * (edges[1:] + edges[:-1])
 
 
@@ -46,6 +49,7 @@ def annulus_areas(center, radius: float, half_width: float, edges: np.ndarray,
 
 
 def binned_sum(values: np.ndarray, r: np.ndarray, edges: np.ndarray) -> np.ndarray:
+    """Sum of `values` in each radial bin of r."""
     j = np.digitize(r, edges) - 1
     ok = (j >= 0) & (j < len(edges) - 1)
     return np.bincount(j[ok], weights=values[ok], minlength=len(edges) - 1)
@@ -86,6 +90,11 @@ def order_parameter(chord: np.ndarray, midpoint: np.ndarray, center) -> np.ndarr
     dot = (radial * chord).sum(axis=1)
     phi = np.arctan2(cross, dot)
     return np.cos(2 * phi)
+
+
+def segment_radius(midpoints: np.ndarray, center, radius: float) -> np.ndarray:
+    """r_f: distance of each segment's reference midpoint from the inclusion surface (L_f)."""
+    return np.hypot(*(midpoints - center).T) - radius
 
 
 def force_threshold(N: np.ndarray, relative: float, floor: float) -> float:
@@ -169,7 +178,7 @@ class FiberGeometry:
 
     def __post_init__(self):
         mid = self.X[self.seg_blocks].mean(axis=1)
-        self.seg_r = np.hypot(*(mid - self.center).T) - self.radius
+        self.seg_r = segment_radius(mid, self.center, self.radius)
         self._samples()
 
     def _samples(self):
@@ -195,6 +204,7 @@ class FiberGeometry:
         self.sample_r = np.hypot(*(self.sample_X - self.center).T) - self.radius
 
     def sample_displacement(self, w: np.ndarray) -> np.ndarray:
+        """Displacement (sample points, 2) of the material sample points in state w."""
         u = w.reshape(-1, 3)[:, :2]
         return np.einsum("pk,pkd->pd", self.sample_basis, u[self.sample_blocks])
 

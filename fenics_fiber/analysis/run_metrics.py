@@ -12,15 +12,17 @@ from pathlib import Path
 import numpy as np
 
 from fenics_fiber.analysis import metrics as m
+from fenics_fiber.analysis.metrics import REGIONS
 from fenics_fiber.io.files import DamagedFile, load_arrays, read_json, write_json
 
-REGIONS = (2.0, 1.0, 0.5)      # h, L_f
 R_MAX = 8.0                    # L_f: extent of the radial profiles
 XI_FLOOR = 1e-9                # L_f: total defects below this are round-off (k undefined)
 CHI_FLOOR = XI_FLOOR**2        # L_f^2: chi (a mean squared displacement) below is round-off
 
 
 class RunMetrics:
+    """The metrics of one run directory from its verified results, fiber geometry and saved
+    states."""
     def __init__(self, run_dir: Path):
         self.dir = Path(run_dir)
         self.doc = read_json(self.dir / "results.json", "results")
@@ -93,6 +95,8 @@ class RunMetrics:
                 "region_total": {h: float(xi[self.region[h]].sum() / L_f) for h in REGIONS}}
 
     def heterogeneity(self, u_near: np.ndarray, h: float) -> float:
+        """chi of the permanent displacement field within h of the inclusion surface
+        (docs/metrics.md)."""
         g = self.geo
         sel = self.points_in[h]
         extent = g.radius + h
@@ -105,6 +109,8 @@ class RunMetrics:
         return m.heterogeneity(self.ref_points[sel], u_near[sel], inside, box)
 
     def evaluate(self) -> dict:
+        """metrics.json's content: the reference, every level's contracted and recovered state,
+        the families' k and chi ratios."""
         states = self.doc["states"]
         levels = sorted(set(self.doc["scene"]["load"]["levels"]))
         reference = next(s for s in states if s["phase"] == "contraction")

@@ -20,7 +20,14 @@ from pathlib import Path
 
 import numpy as np
 
-from fenics_fiber.io.files import DamagedFile, load_arrays, read_json, save_arrays, verify, write_json
+from fenics_fiber.io.files import (
+    DamagedFile,
+    load_arrays,
+    read_json,
+    save_arrays,
+    verify,
+    write_json,
+)
 from fenics_fiber.scene import differing_keys
 
 RUN_FORMAT = "fenics_fiber.run/1"
@@ -49,6 +56,7 @@ class Resume:
 
 
 class BranchStore:
+    """The branch records and saved states of one run directory, and what of them may be reused."""
     def __init__(self, out: Path, identity: str, scene: dict, progress=print):
         self.out = Path(out)
         self.identity = identity
@@ -82,6 +90,7 @@ class BranchStore:
             (self.out / sub).mkdir(exist_ok=True)
 
     def finish(self, wall_s: float):
+        """Record this invocation's wall time in DIR/run.json."""
         self.invocation["wall_s"] = wall_s
         self._write_run()
 
@@ -97,10 +106,12 @@ class BranchStore:
         return {"state_file": rel, "state_sha256": save_arrays(self.out / rel, **arrays)}
 
     def load_state(self, entry: dict) -> dict:
+        """The arrays of a recorded state, verified against its checksum."""
         return load_arrays(self.out / entry["state_file"], entry.get("state_sha256"), "state")
 
     # -- records -----------------------------------------------------------------------
     def write(self, record: dict):
+        """Write a branch record (with this run's identity)."""
         write_json(self.out / "branches" / f"{record['name']}.json",
                    {"format": BRANCH_FORMAT, "identity": self.identity, **record})
 

@@ -19,20 +19,21 @@ import numpy as np
 import ufl
 from mpi4py import MPI
 
-from fenics_fiber.model import beam
 from fenics_fiber import compat
-from fenics_fiber.network.cut import scene_network
-from fenics_fiber.network.statistics import statistics as network_statistics
+from fenics_fiber.analysis.metrics import REGIONS, force_threshold, segment_radius, tension_fraction
 from fenics_fiber.experiment.branch_store import MARK_TOL, BranchStore, content_hash
-from fenics_fiber.solver.continuation import Continuation
-from fenics_fiber.solver.records import ContinuationError, State, Stats
 from fenics_fiber.io.files import save_arrays
 from fenics_fiber.io.xdmf import BeamXDMF
+from fenics_fiber.model import beam
+from fenics_fiber.network.cut import scene_network
 from fenics_fiber.network.files import save_network
 from fenics_fiber.network.mesh import ATTACHMENT_TAG, mesh_network
+from fenics_fiber.network.statistics import statistics as network_statistics
 from fenics_fiber.scene import LEVEL_DECIMALS, run_identity
+from fenics_fiber.solver.continuation import Continuation
+from fenics_fiber.solver.records import ContinuationError, State, Stats
 
-REGION = 2.0     # L_f: radial size of the region of interest for excess_length_2Lf
+REGION = REGIONS[0]     # L_f: the region of excess_length_2Lf and the force fractions
 
 
 class NetworkModel:
@@ -104,7 +105,7 @@ class NetworkModel:
         self.node_block = np.array([vertex_block[index[tuple(x)]] for x in self.net.nodes])
         self.seg_blocks = self.node_block[self.net.segments]             # (m, 2)
         mid = self.net.nodes[self.net.segments].mean(axis=1)
-        self.seg_r = np.hypot(*(mid - self.c).T) - self.net.radius      # r_f, Lagrangian
+        self.seg_r = segment_radius(mid, self.c, self.net.radius)      # r_f, Lagrangian
         order = np.argsort(cell_tags.indices)
         self.cell_segment = cell_tags.values[order] - 1
         V0 = compat.function_space(mesh, "DG", 0)
@@ -120,6 +121,8 @@ class NetworkModel:
         self.X = X
 
     def set_load(self, eps: float):
+        """Prescribe the rigid inclusion's displacement u = -eps (X - c), theta = 0 at the
+        attachment dofs."""
         a = self.g.x.array
         b = self.attached_blocks
         a[3 * b] = -eps * self._attached_X[:, 0]
@@ -172,18 +175,17 @@ class NetworkModel:
         u = fibers["w"].reshape(-1, 3)[:, :2]
         xi, N = fibers["xi"], fibers["N"]
         region = (self.seg_r >= 0) & (self.seg_r < REGION)
-        m = self.scene["metrics"]
-        threshold = max(m["tension_threshold"] * np.abs(N).max(), m["force_floor"])
-        L_t = self.seg_length[region].sum()
+        settings = self.scene["metrics"]
+        threshold = force_threshold(N, settings["tension_threshold"], settings["force_floor"])
         return {"max_displacement": float(np.hypot(*u.T).max()),
                 "excess_length_2Lf": float(xi[region].sum()),
-                "tension_fraction_2Lf": float(self.seg_length[region & (N > threshold)].sum()
-                                              / L_t),
-                "compression_fraction_2Lf": float(
-                    self.seg_length[region & (N < -threshold)].sum() / L_t),
+                "tension_fraction_2Lf": tension_fraction(N, self.seg_length, region, threshold),
+                "compression_fraction_2Lf": tension_fraction(-N, self.seg_length, region,
+                                                             threshold),
                 "force_threshold": float(threshold)}
 
     def effects(self) -> dict:
+        """The results document's `effects`: what was built for this scene."""
         s = self.scene
         return {"geometry": f"network, seed {s['network']['seed']}, "
                             f"{len(self.net.segments)} segments x "
@@ -240,6 +242,7 @@ class StateRecorder:
 
     def start(self, name: str, phase: str, level: float | None, first_index: int = 0,
               xdmf: BeamXDMF | None = None):
+        """Begin recording branch `name` (its states numbered from first_index)."""
         self.name, self.phase, self.level = name, phase, level
         self.index, self.xdmf = first_index, xdmf
 
@@ -310,25 +313,15 @@ class NetworkProgram:
         written at each mark and returned."""
         start_hash = content_hash(start_w)
         resume = self.store.resume(name, marks, start_hash)
-        cont, inv = self.cont, self.store.invocation
         if resume is not None and resume.complete:
             self.progress(f"  {name}: finished earlier, reused")
-            inv["reused"].append(name)
+            self.store.invocation["reused"].append(name)
             if len(resume.marks_done) == len(resume.record["marks_done"]):
                 return resume.record
             return self._record(name, phase, level, start_hash, "complete", None, resume.states,
                                 resume.marks_done, resume.solver, resume.wall_s)
-        states, done, solver, wall = [], [], Stats().to_dict(), 0.0
-        if resume is not None:
-            states, done = resume.states, resume.marks_done
-            solver, wall = resume.solver, resume.wall_s
-            last = states[-1]
-            self.progress(f"  {name}: resuming at eps_r = {last['eps_r']:.4f}")
-            inv["resumed"].append(name)
-            cont.begin(self.store.load_state(last)["w"], last["eps_r"], State.from_dict(last))
-        else:
-            inv["computed"].append(name)
-            cont.begin(start_w, start)
+        states, done, solver, wall = self._begin(name, resume, start_w, start)
+        cont = self.cont
         xdmf = self._xdmf(name, states)
         self.recorder.start(name, phase, level, len(states), xdmf)
         before, t0 = cont.stats.snapshot(), time.perf_counter()
@@ -360,11 +353,28 @@ class NetworkProgram:
         rec = self._record(name, phase, level, start_hash, "failed" if error else "complete",
                            error, all_states, done, counts, elapsed) | extra
         self.store.write(rec)
-        last = rec["states"][-1]
-        self.progress(f"  {name}: {len(rec['states']) - 1} steps to eps_r = {last['eps_r']:.3f}"
-                      f", energy {last['energy']:.3e}, max|u| {last['max_displacement']:.3e}, "
-                      f"{'FLAGGED' if last['flagged'] else 'certified'} ({rec['wall_s']:.1f} s)")
+        self._report(rec)
         return rec
+
+    def _begin(self, name, resume, start_w, start) -> tuple[list, list, dict, float]:
+        """Start the continuation at the branch's start, or where a resumed branch stopped;
+        returns the kept states, marks done, solver counts and wall time."""
+        if resume is None:
+            self.store.invocation["computed"].append(name)
+            self.cont.begin(start_w, start)
+            return [], [], Stats().to_dict(), 0.0
+        last = resume.states[-1]
+        self.progress(f"  {name}: resuming at eps_r = {last['eps_r']:.4f}")
+        self.store.invocation["resumed"].append(name)
+        self.cont.begin(self.store.load_state(last)["w"], last["eps_r"], State.from_dict(last))
+        return resume.states, resume.marks_done, resume.solver, resume.wall_s
+
+    def _report(self, rec: dict):
+        last = rec["states"][-1]
+        self.progress(f"  {rec['name']}: {len(rec['states']) - 1} steps to eps_r = "
+                      f"{last['eps_r']:.3f}, energy {last['energy']:.3e}, max|u| "
+                      f"{last['max_displacement']:.3e}, "
+                      f"{'FLAGGED' if last['flagged'] else 'certified'} ({rec['wall_s']:.1f} s)")
 
     @staticmethod
     def _record(name, phase, level, start_hash, status, error, states, marks_done, solver,
@@ -375,6 +385,7 @@ class NetworkProgram:
                 "states": states}
 
     def run(self) -> dict:
+        """The whole program (static or dynamic path); returns the results document."""
         if self.scene["solver"]["path"] == "dynamic":
             return _run_dynamic(self)
         model, load = self.model, self.scene["load"]

@@ -10,16 +10,16 @@ import time
 from pathlib import Path
 
 import dolfinx.fem
+import dolfinx.fem.petsc
 import numpy as np
 from mpi4py import MPI
 from petsc4py import PETSc
 
-from fenics_fiber.model import beam
 from fenics_fiber import compat
-from fenics_fiber.model import geometry
+from fenics_fiber.io.xdmf import BeamXDMF
+from fenics_fiber.model import beam, geometry
 from fenics_fiber.solver.continuation import Continuation
 from fenics_fiber.solver.records import ContinuationError
-from fenics_fiber.io.xdmf import BeamXDMF
 from fenics_fiber.verification.elastica import column_critical_load
 
 COMPONENTS = {"u_x": 0, "u_y": 1, "theta": 2}
@@ -48,11 +48,13 @@ class BeamModel:
         return {name: by_input[i] for name, i in self.layout.nodes.items() if i in by_input}
 
     def dof(self, node: str, component: str) -> int:
+        """The global dof of a named layout node's component (u_x, u_y, theta)."""
         sub = self.V.sub(COMPONENTS[component])
         dofs = compat.locate_vertex_dofs(sub, np.array([self._vertex[node]]))
         return int(dofs[0])
 
     def value(self, node: str, component: str) -> float:
+        """The current value of that dof."""
         return float(self.forms.w.x.array[self.dof(node, component)])
 
     def _supports(self):
@@ -97,7 +99,7 @@ class BeamModel:
             P = load["ratio"] * P_cr
             force = -P * t + load["imperfection"] * P * n
             info = {"P": P, "P_cr": P_cr, "P_euler": math.pi**2 * mat["EI"] / (4 * L**2)}
-        f = compat.create_vector(compat.form(self.forms.residual))
+        f = dolfinx.fem.petsc.create_vector(compat.form(self.forms.residual))
         f.set(0.0)
         for comp, value in zip(("u_x", "u_y"), force):
             f.setValue(self.dof("end", comp), float(value), addv=PETSc.InsertMode.ADD_VALUES)
@@ -106,12 +108,14 @@ class BeamModel:
         return f, info
 
     def set_load(self, lam: float):
+        """Set the load program parameter lam (0..1): dead loads and prescribed values."""
         if "apex_u_y" in self.prescribed:
             self.prescribed["apex_u_y"].value = -lam * self.load_info["apex_deflection"]
         if "end_theta" in self.prescribed:
             self.prescribed["end_theta"].value = lam * self.load_info["end_rotation"]
 
     def observables(self) -> dict:
+        """The scene observables of the current state (tip or apex)."""
         g = self.scene["geometry"]
         if g["type"] == "straight":
             L = g["length"]

@@ -20,15 +20,16 @@ from pathlib import Path
 import numpy as np
 from mpi4py import MPI
 
+from fenics_fiber.analysis.run_metrics import evaluate_run
 from fenics_fiber.experiment import network_program
 from fenics_fiber.io.files import DamagedFile, read_json, verify, write_json
 from fenics_fiber.io.results import results_document
-from fenics_fiber.analysis.run_metrics import evaluate_run
-from fenics_fiber.scene import run_identity
 from fenics_fiber.io.study_files import STUDY_FORMAT
+from fenics_fiber.scene import run_identity
 
 
 def seed_scene(scene: dict, seed: int) -> dict:
+    """The scene with network.seed set to `seed` (a copy)."""
     s = copy.deepcopy(scene)
     s["network"]["seed"] = seed
     return s

@@ -89,6 +89,7 @@ def read_json(path: Path, what: str = "file") -> dict:
 
 
 def sha256_file(path: Path) -> str:
+    """SHA-256 of a file's bytes (hex)."""
     h = hashlib.sha256()
     with open(path, "rb") as f:
         for chunk in iter(lambda: f.read(1 << 20), b""):

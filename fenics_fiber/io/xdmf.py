@@ -9,6 +9,7 @@ from pathlib import Path
 
 import dolfinx.fem
 import dolfinx.fem.petsc
+import dolfinx.io
 import ufl
 
 from fenics_fiber import compat
@@ -30,7 +31,7 @@ class BeamXDMF:
         """cell_fields: name -> callable returning one value per local cell (DG0 output)."""
         self.mesh = mesh
         self.path = Path(path)
-        self.file = compat.xdmf_file(mesh.comm, path, "w")
+        self.file = dolfinx.io.XDMFFile(mesh.comm, str(path), "w")
         self.file.write_mesh(mesh)
         self.u = dolfinx.fem.Function(compat.function_space(mesh, "Lagrange", 1, (2,)), name="u")
         self.theta = dolfinx.fem.Function(compat.function_space(mesh, "Lagrange", 1), name="theta")
@@ -66,6 +67,7 @@ class BeamXDMF:
             self.file.write_function(f, t)
 
     def close(self):
+        """Close the file; a failed HDF5 write is an OSError naming it."""
         try:
             self.file.close()
         except RuntimeError as err:
@@ -97,6 +99,7 @@ def read_xdmf(path: Path) -> dict:
     """The mesh and every time series of a dolfinx XDMF file, read with h5py (no dolfinx):
     {"x": (n, 2), "cells": (m, k), "series": {name: [(time, array), ...]}}."""
     import xml.etree.ElementTree as ET
+
     import h5py
     path = Path(path)
     root = ET.parse(path).getroot()

@@ -21,6 +21,7 @@ from fenics_fiber import compat
 
 @dataclass
 class BeamForms:
+    """The UFL forms and expressions of one beam model on one mesh."""
     V: object                 # function space of w
     w: object                 # current state
     residual: object          # UFL: internal virtual work dPi(w; v)
@@ -33,6 +34,7 @@ class BeamForms:
 
 
 def tangent(mesh):
+    """Unit tangent t0 of each straight cell (orientation of the cell)."""
     J = ufl.Jacobian(mesh)
     t = ufl.as_vector([J[0, 0], J[1, 0]])
     return t / ufl.sqrt(ufl.dot(t, t))
@@ -46,6 +48,8 @@ def contour_density(w, mesh):
 
 
 def strains(w, mesh, kinematics: str):
+    """(eps, gamma, kappa) of state w: geometrically exact or linearised (docs/model.md section
+    2)."""
     t0 = tangent(mesh)
     n0 = ufl.as_vector([-t0[1], t0[0]])
     u = ufl.as_vector([w[0], w[1]])
@@ -62,6 +66,7 @@ def strains(w, mesh, kinematics: str):
 
 
 def build(mesh, material: dict, model: dict) -> BeamForms:
+    """The beam forms of a mesh for the scene's [material] and [model] tables."""
     V = compat.function_space(mesh, "Lagrange", model["degree"], (3,))
     w = dolfinx.fem.Function(V, name="w")
     dx = ufl.Measure("dx", domain=mesh, metadata={"quadrature_degree": model["quadrature_degree"]})

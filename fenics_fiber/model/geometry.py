@@ -9,6 +9,7 @@ import numpy as np
 
 @dataclass
 class Layout:
+    """Points, cells and named nodes of a single-beam layout."""
     points: np.ndarray                  # (n, 2) reference coordinates
     cells: np.ndarray                   # (m, 2) node indices, one straight cell each
     nodes: dict[str, int] = field(default_factory=dict)   # named node -> index in points
@@ -28,6 +29,7 @@ def polyline(vertices: list[tuple[float, float]], elements_per_member: int) -> L
 
 
 def from_scene(geom: dict) -> Layout:
+    """The layout of a scene's [geometry] table (straight beam or toggle frame)."""
     ne = geom["elements"]
     if geom["type"] == "straight":
         phi = math.radians(geom["angle"])

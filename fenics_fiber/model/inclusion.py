@@ -42,6 +42,7 @@ def port_stiffness(net: Network, ratio: float, EA: float, nu: float, comm,
     """S (3 n_a x 3 n_a) in the order (u_x, u_y, theta) of net.attachment."""
     import dolfinx.fem
     import dolfinx.fem.petsc
+
     from fenics_fiber.solver.stability import to_scipy
     mesh = disk_mesh(net, comm, size)
     V = compat.function_space(mesh, "Lagrange", 1, (2,))

@@ -22,6 +22,8 @@ class NetworkError(ValueError):
 
 @dataclass
 class Network:
+    """Nodes, segments, attachment nodes, domain and inclusion of a fiber network (lengths in
+    L_f)."""
     nodes: np.ndarray                  # (n, 2) reference coordinates, L_f
     segments: np.ndarray               # (m, 2) node indices
     attachment: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
@@ -31,10 +33,12 @@ class Network:
     report: dict = field(default_factory=dict)   # what generation / cut / pruning did
 
     def lengths(self) -> np.ndarray:
+        """Reference length of every segment."""
         d = self.nodes[self.segments[:, 1]] - self.nodes[self.segments[:, 0]]
         return np.hypot(d[:, 0], d[:, 1])
 
     def degrees(self) -> np.ndarray:
+        """Number of segments at every node."""
         return np.bincount(self.segments.ravel(), minlength=len(self.nodes))
 
 

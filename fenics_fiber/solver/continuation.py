@@ -18,6 +18,7 @@ from dataclasses import dataclass
 
 import dolfinx.fem
 import dolfinx.fem.petsc
+import dolfinx.nls.petsc
 import numpy as np
 import scipy.optimize
 from petsc4py import PETSc
@@ -58,7 +59,7 @@ class Continuation:
         self.x = compat.petsc_vec(self.w)
         self.problem = EquilibriumProblem(forms, bcs, f_ref, ports,
                                    **compat.nonlinear_problem_kwargs(form_options))
-        self.newton = compat.newton_solver(comm, self.problem)
+        self.newton = dolfinx.nls.petsc.NewtonSolver(comm, self.problem)
         self.newton.convergence_criterion = "incremental"
         self.newton.rtol = opts["rtol"]
         self.newton.atol = opts["atol"]
@@ -99,6 +100,7 @@ class Continuation:
 
     # -- single solves -------------------------------------------------------------------
     def solve_at(self, lam: float) -> tuple[bool, int]:
+        """Newton at load lam from the current state; returns (converged, iterations)."""
         self.set_load(lam)
         self.problem.lam = lam
         t0 = time.perf_counter()
@@ -217,6 +219,7 @@ class Continuation:
 
     # -- certificate ---------------------------------------------------------------------
     def certify(self, lam: float, iterations: int, step: float, how: str) -> State:
+        """The certified State of the current w at load lam (docs/model.md section 6)."""
         t0 = time.perf_counter()
         p = self.problem
         b = self.newton.b

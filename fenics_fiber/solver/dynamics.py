@@ -69,6 +69,7 @@ class DynamicPath:
         self.stats = {"time_steps": 0, "dt_cuts": 0, "newton_iterations": 0, "wall_s": 0.0}
 
     def kinetic_energy(self, v: np.ndarray) -> float:
+        """1/2 v^T M v of the last time step's velocity."""
         return 0.5 * float(v @ (self.mass * v))
 
     def ramp(self, start: float, end: float, on_state, record_every: float) -> dict:

@@ -4,12 +4,11 @@ from __future__ import annotations
 
 import time
 
+import dolfinx.fem.petsc
 from petsc4py import PETSc
 
-from fenics_fiber import compat
 
-
-class EquilibriumProblem(compat.nonlinear_problem_class()):
+class EquilibriumProblem(dolfinx.fem.petsc.NonlinearProblem):
     """Residual F(w) - lam f_ref + mu D (w - anchor) for dolfinx's NewtonSolver.
 
     The last term is off (mu = 0) except in the proximal iteration (D = identity on free

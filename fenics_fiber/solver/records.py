@@ -26,6 +26,7 @@ class State:
     extra: dict = field(default_factory=dict)   # scene observables (tip, apex, ...)
 
     def to_dict(self) -> dict:
+        """The JSON record of the state (its fields and its observables)."""
         d = {k: v for k, v in self.__dict__.items() if k != "extra"}
         d.update(self.extra)
         return d
@@ -40,6 +41,7 @@ class State:
 
 @dataclass
 class Stats:
+    """Counts and timings of a solver (per branch, summable over branches and invocations)."""
     steps: int = 0
     newton_iterations: int = 0
     cutbacks: int = 0
@@ -58,6 +60,7 @@ class Stats:
         return dict(self.__dict__) | {"dofs": dofs}
 
     def snapshot(self) -> "Stats":
+        """A copy of the counts now (for Stats.since)."""
         return Stats(**copy.deepcopy(self.__dict__))
 
     def since(self, earlier: "Stats") -> "Stats":
@@ -66,6 +69,7 @@ class Stats:
                         for k, v in self.__dict__.items()})
 
     def to_dict(self) -> dict:
+        """The JSON record of the counts."""
         return copy.deepcopy(self.__dict__)
 
     @classmethod

@@ -12,7 +12,6 @@ import scipy.sparse
 import scipy.sparse.linalg
 from petsc4py import PETSc
 
-
 V0_SEED = 20261216      # seed of the Lanczos start vector (results must not depend on history)
 
 
@@ -27,6 +26,7 @@ class InertiaCounter:
         pc.setFactorSolverType("mumps")
 
     def negative_eigenvalues(self, A: PETSc.Mat) -> int:
+        """The number of negative eigenvalues of symmetric A (LDL^T inertia, MUMPS INFOG(12))."""
         A.setOption(PETSc.Mat.Option.SYMMETRIC, True)
         self.ksp.setOperators(A)
         pc = self.ksp.getPC()
@@ -47,10 +47,12 @@ class InertiaCounter:
         return value
 
     def destroy(self):
+        """Free the factorisation."""
         self.ksp.destroy()
 
 
 def to_scipy(A: PETSc.Mat) -> scipy.sparse.csr_matrix:
+    """A PETSc AIJ matrix as scipy CSR (serial)."""
     indptr, indices, data = A.getValuesCSR()
     return scipy.sparse.csr_matrix((data, indices, indptr), shape=A.getSize())
 

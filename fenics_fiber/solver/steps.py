@@ -18,6 +18,7 @@ SNAP_TOL = 1e-12      # x total: a remainder this small is taken with the step
 
 @dataclass
 class StepControl:
+    """The load step of one continuation call (see the module doc)."""
     start: float
     end: float
     steps: int
@@ -59,6 +60,7 @@ class StepControl:
         return self.step * self.cut >= self.min_step * self.total
 
     def cut_back(self):
+        """Cut the step after a failure."""
         self.step *= self.cut
 
     def retry_shorter(self, first: bool):
@@ -72,6 +74,7 @@ class StepControl:
         self.step = max(self.step, self._saved)
 
     def set(self, step: float):
+        """Set the step (after a critical point moved the target)."""
         self.step = step
 
     def accepted(self, how: str, iterations: int):

@@ -1,4 +1,4 @@
-"""Each memory metric against a configuration whose answer is known by hand (DESIGN.md s. 3)."""
+"""Each memory metric against a configuration whose answer is known by hand (docs/metrics.md)."""
 import numpy as np
 import pytest
 from mpi4py import MPI
@@ -12,6 +12,7 @@ def test_excess_length_of_a_sinusoidally_buckled_fiber():
     sqrt(1 + (A pi cos(pi s))^2) - 1, with the beam's own P2 / 2-point Gauss forms."""
     import dolfinx.fem
     import ufl
+
     from fenics_fiber import compat
     from fenics_fiber.model import beam
     n = 32

@@ -10,7 +10,6 @@ import time
 
 import numpy as np
 import pytest
-
 from conftest import ENV_BEFORE_MPI, ROOT, SCENES
 
 SETS = ["network.domain_size=8", "load.levels=[0.2, 0.4]", "output.xdmf=false"]
@@ -185,8 +184,8 @@ def test_damaged_run_record(tmp_path, reference):
 
 
 def test_results_and_fibers_are_verified_where_they_are_read(tmp_path, reference):
-    from fenics_fiber.io.files import DamagedFile
     from fenics_fiber.analysis.run_metrics import evaluate_run
+    from fenics_fiber.io.files import DamagedFile
     out = copy_of(reference, tmp_path / "run")
     damage(out / "fibers.npz", size=256)
     with pytest.raises(DamagedFile, match="fibers.npz: fiber geometry fails its checksum"):

@@ -3,10 +3,9 @@ naming the load level — never NaN, never an unconverged state reported as done
 import math
 
 import numpy as np
-
 import pytest
-
 from conftest import SCENES
+
 from fenics_fiber import scene
 from fenics_fiber.experiment import network_program as network_run
 

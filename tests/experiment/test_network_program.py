@@ -6,8 +6,8 @@ import sys
 
 import numpy as np
 import pytest
-
 from conftest import ROOT, SCENES
+
 from fenics_fiber import scene
 from fenics_fiber.experiment import network_program as network_run
 

@@ -7,7 +7,6 @@ import sys
 
 import numpy as np
 import pytest
-
 from conftest import ENV_BEFORE_MPI, ROOT, SCENES
 
 SMALL = ["network.domain_size=10", "output.xdmf=false", "load.levels=[0.2, 0.4]",

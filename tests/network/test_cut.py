@@ -3,7 +3,6 @@ import numpy as np
 import pytest
 
 from fenics_fiber.network.cut import cut_inclusion
-
 from fenics_fiber.network.graph import Network, NetworkError
 
 

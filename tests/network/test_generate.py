@@ -1,10 +1,9 @@
 """Network generator: statistics targets over seeds, determinism, bad input."""
 import numpy as np
 import pytest
-
 from conftest import SCENES
-from fenics_fiber import scene
-from fenics_fiber import network
+
+from fenics_fiber import network, scene
 from fenics_fiber.network.graph import NetworkError
 
 

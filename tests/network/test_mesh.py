@@ -6,10 +6,9 @@ from collections import Counter
 
 import numpy as np
 import pytest
-
 from conftest import ROOT, SCENES
-from fenics_fiber import compat, scene
-from fenics_fiber import network
+
+from fenics_fiber import compat, network, scene
 from fenics_fiber.network.files import load_network, save_network
 from fenics_fiber.network.mesh import ATTACHMENT_TAG, mesh_network
 

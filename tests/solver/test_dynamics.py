@@ -1,8 +1,8 @@
 """Implicit-dynamic path: building blocks against hand-computed cases, and a small network."""
 import numpy as np
 import pytest
-
 from conftest import SCENES
+
 from fenics_fiber import scene
 from fenics_fiber.experiment import network_program as network_run
 from fenics_fiber.solver.dynamics import rigid_split, smoothstep

@@ -1,8 +1,8 @@
 """The event hook between converged steps, on a linear Timoshenko cantilever whose tip
 deflection is known exactly: u_tip = lam P (L^3/3EI + L/GA)."""
 import pytest
-
 from conftest import SCENES
+
 from fenics_fiber import scene
 from fenics_fiber.experiment.single_beam import BeamModel
 from fenics_fiber.solver.continuation import Continuation

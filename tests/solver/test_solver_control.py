@@ -4,6 +4,7 @@ import subprocess
 import sys
 
 from conftest import ROOT, SCENES
+
 from fenics_fiber.verification import elastica
 
 

@@ -1,8 +1,8 @@
 """Large-deflection cantilever against the elastica (P2, 2-point Gauss, 8 elements)."""
 import pytest
+from test_elastica_reference import MATTIASSON
 
 from fenics_fiber.verification import elastica
-from test_elastica_reference import MATTIASSON
 
 
 @pytest.mark.parametrize("alpha", sorted(MATTIASSON))

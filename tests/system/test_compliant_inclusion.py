@@ -1,8 +1,8 @@
 """Compliant thermal inclusion: converges to the rigid limit as its stiffness grows."""
 import numpy as np
 import pytest
-
 from conftest import SCENES
+
 from fenics_fiber import scene
 from fenics_fiber.experiment import network_program as network_run
 from fenics_fiber.io.files import load_arrays
