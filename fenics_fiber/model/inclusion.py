@@ -15,6 +15,8 @@ frame. As the stiffness ratio grows, q -> q_th: the rigid-inclusion limit.
 """
 from __future__ import annotations
 
+import dolfinx.fem
+import dolfinx.fem.petsc
 import numpy as np
 import scipy.linalg
 import scipy.sparse
@@ -24,6 +26,7 @@ from scipy.spatial import cKDTree
 
 from fenics_fiber import compat
 from fenics_fiber.network.graph import Network
+from fenics_fiber.solver.stability import to_scipy
 
 
 def disk_mesh(net: Network, comm, size: float | None = None):
@@ -40,10 +43,6 @@ def disk_mesh(net: Network, comm, size: float | None = None):
 def port_stiffness(net: Network, ratio: float, EA: float, nu: float, comm,
                    size: float | None = None) -> np.ndarray:
     """S (3 n_a x 3 n_a) in the order (u_x, u_y, theta) of net.attachment."""
-    import dolfinx.fem
-    import dolfinx.fem.petsc
-
-    from fenics_fiber.solver.stability import to_scipy
     mesh = disk_mesh(net, comm, size)
     V = compat.function_space(mesh, "Lagrange", 1, (2,))
     E = ratio * EA
