@@ -149,7 +149,8 @@ def test_disk_that_fills_during_the_run(tmp_path, size):
     disk = tmp_path / "disk"
     _mount_tmpfs(disk, f"size={size}")
     script = ("import sys; from fenics_fiber import cli; "
-              "from fenics_fiber.experiment import budget; budget.check = lambda *a, **k: None; sys.exit(cli.main(sys.argv[1:]))")
+              "from fenics_fiber.experiment import budget; "
+              "budget.check = lambda *a, **k: None; sys.exit(cli.main(sys.argv[1:]))")
     out = disk / "o"
     p = subprocess.run([sys.executable, "-c", script, "run", PAPER,
                         "--set", "network.domain_size=8", "--set", "load.levels=[0.2, 0.4]",
