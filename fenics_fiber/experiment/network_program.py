@@ -22,6 +22,7 @@ from mpi4py import MPI
 from fenics_fiber import compat
 from fenics_fiber.analysis.metrics import REGIONS, force_threshold, segment_radius, tension_fraction
 from fenics_fiber.experiment.branch_store import MARK_TOL, BranchStore, content_hash
+from fenics_fiber.experiment.records import BranchRecord
 from fenics_fiber.io.files import save_arrays
 from fenics_fiber.io.xdmf import BeamXDMF
 from fenics_fiber.model import beam
@@ -261,13 +262,6 @@ class StateRecorder:
                            f"{'FLAGGED' if state.extra['flagged'] else 'certified'}")
 
 
-def _path_summary(states: list) -> dict:
-    return {"min_eigenvalue": min((s["min_eigenvalue"] for s in states
-                                   if s["min_eigenvalue"] is not None), default=None),
-            "max_negative_eigenvalues": max((s["negative_eigenvalues"] or 0 for s in states),
-                                            default=0)}
-
-
 class NetworkProgram:
     """Contraction through all levels, then recovery from each, into one run directory."""
 
@@ -379,10 +373,8 @@ class NetworkProgram:
     @staticmethod
     def _record(name, phase, level, start_hash, status, error, states, marks_done, solver,
                 wall) -> dict:
-        return {"name": name, "phase": phase, "level": level, "status": status, "error": error,
-                "start_hash": start_hash, "wall_s": wall, "events": solver["events"],
-                "solver": solver, "path": _path_summary(states), "marks_done": marks_done,
-                "states": states}
+        return BranchRecord(name, phase, level, status, states, error, start_hash, wall,
+                            solver, marks_done).to_dict()
 
     def run(self) -> dict:
         """The whole program (static or dynamic path); returns the results document."""
@@ -401,9 +393,8 @@ class NetworkProgram:
             at = [s for s in contraction["states"] if abs(s["eps_r"] - level) < MARK_TOL]
             name = f"recovery_{level:.{LEVEL_DECIMALS}f}"
             if not at:
-                records.append({"name": name, "phase": "recovery", "level": level,
-                                "status": "not_started", "states": [],
-                                "error": {"message": f"contraction did not reach {level}"}})
+                records.append(BranchRecord(name, "recovery", level, "not_started", error={
+                    "message": f"contraction did not reach {level}"}).to_dict())
                 continue
             start_w = self.store.load_state(at[-1])["w"]
             records.append(self.branch(name, "recovery", level, start_w, level,
@@ -501,19 +492,18 @@ def _dynamic_branch(prog, dyn, phase, level, start, end) -> dict:
         info = dyn.ramp(start, end, on_state, prog.scene["load"]["record_every"])
     except RuntimeError as err:
         error = {"message": str(err)}
-    states = [st.to_dict() for st in cont.states]
-    rec = {"name": name, "phase": phase, "level": level,
-           "status": "failed" if error else "complete", "error": error, **info,
-           "states": states}
+    rec = BranchRecord(name, phase, level, "failed" if error else "complete",
+                       [st.to_dict() for st in cont.states], error, content_hash(start_w),
+                       **info)
     if not error:
-        rec["static_resolve"] = _end_check(model, cont, end)
+        rec.static_resolve = _end_check(model, cont, end)
         if phase == "recovery":
-            rec["perturbation_return"] = perturbation_test(cont)
-    solver = cont.stats.since(before).to_dict()
-    rec.update(wall_s=time.perf_counter() - t0, solver=solver, events=solver["events"],
-               start_hash=content_hash(start_w))
-    prog.store.write(rec)
-    return rec
+            rec.perturbation_return = perturbation_test(cont)
+    rec.solver = cont.stats.since(before).to_dict()
+    rec.wall_s = time.perf_counter() - t0
+    record = rec.to_dict()
+    prog.store.write(record)
+    return record
 
 
 def _end_check(model, cont, load) -> dict:
