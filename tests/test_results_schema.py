@@ -1,0 +1,72 @@
+"""Every key a run writes is documented in docs/results.md (the schema of the files)."""
+import json
+import re
+
+import pytest
+
+from conftest import ROOT, SCENES
+from fenics_fiber import scene
+from fenics_fiber.experiment import network_program
+
+DOC = (ROOT / "docs" / "results.md").read_text()
+
+
+def section(title: str) -> set:
+    """The backticked names of one '## title' section of docs/results.md."""
+    m = re.search(rf"^## {re.escape(title)}\n(.*?)(?=^## |\Z)", DOC, flags=re.M | re.S)
+    assert m, title
+    return set(re.findall(r"`([\w.]+)`", m.group(1)))
+
+
+def undocumented(obj: dict, title: str) -> set:
+    return set(obj) - section(title) - {"checksum"}
+
+
+@pytest.fixture(scope="module")
+def network_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("schema")
+    s = scene.load(SCENES / "paper.toml", ["network.domain_size=8", "load.levels=[0.2]",
+                                           "output.xdmf=false"])
+    network_program.run(s, out, progress=lambda *a: None)
+    return out
+
+
+def test_network_results(network_run):
+    from fenics_fiber.io.files import read_json
+    branch = read_json(network_run / "branches" / "recovery_0.2000.json")
+    assert not undocumented(branch, "branch record")
+    for st in branch["states"]:
+        assert not undocumented(st, "states[]")
+    assert not undocumented(branch["solver"], "results.json")
+    assert not undocumented(branch["marks_done"][0], "branch record")
+    run = read_json(network_run / "run.json")
+    assert not undocumented(run, "run.json")
+    assert not undocumented(run["invocations"][0], "invocations[]")
+
+
+def test_network_results_document(network_run, tmp_path):
+    import subprocess
+    import sys
+    out = tmp_path / "cli"
+    p = subprocess.run([sys.executable, "-m", "fenics_fiber.cli", "run",
+                        str(SCENES / "paper.toml"), "--set", "network.domain_size=8",
+                        "--set", "load.levels=[0.2]", "--set", "output.xdmf=false",
+                        "--out", str(out)], capture_output=True, text=True, cwd=ROOT)
+    assert p.returncode == 0, p.stderr[-2000:]
+    doc = json.loads((out / "results.json").read_text())
+    assert not undocumented(doc, "results.json")
+    assert not undocumented(doc["effects"], "results.json")
+    assert not undocumented(doc["timing"], "results.json")
+    assert not undocumented(doc["recoveries"][0], "recoveries[] (static)")
+    assert not undocumented(doc["recoveries"][0]["final"], "recoveries[] (static)")
+    assert not undocumented(doc["branches"][0], "branches[]")
+
+
+def test_beam_results(run_scene):
+    r = run_scene("cantilever", "load.alpha=1")
+    for key in ("tip",):
+        assert key in r
+    assert not undocumented({k: v for k, v in r.items() if k != "out"}, "results.json")
+    assert not undocumented(r["states"][-1], "states[]")
+    assert not undocumented(r["timing"], "results.json")
+    assert not undocumented(r["solver"]["timing"], "results.json")
