@@ -3,8 +3,8 @@ import json
 import re
 
 import pytest
-
 from conftest import ROOT, SCENES
+
 from fenics_fiber import scene
 from fenics_fiber.experiment import network_program
 

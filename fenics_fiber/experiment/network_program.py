@@ -380,27 +380,32 @@ class NetworkProgram:
         """The whole program (static or dynamic path); returns the results document."""
         if self.scene["solver"]["path"] == "dynamic":
             return _run_dynamic(self)
-        model, load = self.model, self.scene["load"]
+        model = self.model
         self.progress(f"network seed {self.scene['network']['seed']}: "
                       f"{len(model.net.segments)} segments, {len(model.net.attachment)} "
                       f"attachment nodes, {model.forms.V.dofmap.index_map.size_global * 3} dofs")
-        zero = np.zeros_like(self.cont.x.array)
-        contraction = self.branch("contraction", "contraction", None, zero, 0.0,
-                                  _marks(0.0, self.levels[-1], load["record_every"],
-                                         self.levels))
-        records = [contraction]
-        for level in self.levels if load["recovery"] else ():
-            at = [s for s in contraction["states"] if abs(s["eps_r"] - level) < MARK_TOL]
-            name = f"recovery_{level:.{LEVEL_DECIMALS}f}"
-            if not at:
-                records.append(BranchRecord(name, "recovery", level, "not_started", error={
-                    "message": f"contraction did not reach {level}"}).to_dict())
-                continue
-            start_w = self.store.load_state(at[-1])["w"]
-            records.append(self.branch(name, "recovery", level, start_w, level,
-                                       _marks(level, 0.0, load["record_every"])))
+        contraction = self.contract()
+        records = [contraction] + [self.recover(level, contraction) for level in self.levels
+                                   if self.scene["load"]["recovery"]]
         summary = [_level_summary(r) for r in records if r["phase"] == "recovery"]
         return self._document(records, summary, model.effects())
+
+    def contract(self) -> dict:
+        """Phase 1: the contraction from the reference through every level."""
+        return self.branch("contraction", "contraction", None,
+                           np.zeros_like(self.cont.x.array), 0.0,
+                           _marks(0.0, self.levels[-1], self.scene["load"]["record_every"],
+                                  self.levels))
+
+    def recover(self, level: float, contraction: dict) -> dict:
+        """Phase 2: the recovery to eps_r = 0 from the contraction's state at `level`."""
+        at = [s for s in contraction["states"] if abs(s["eps_r"] - level) < MARK_TOL]
+        name = f"recovery_{level:.{LEVEL_DECIMALS}f}"
+        if not at:
+            return BranchRecord(name, "recovery", level, "not_started", error={
+                "message": f"contraction did not reach {level}"}).to_dict()
+        return self.branch(name, "recovery", level, self.store.load_state(at[-1])["w"], level,
+                           _marks(level, 0.0, self.scene["load"]["record_every"]))
 
     def _document(self, records, summary, effects) -> dict:
         """The results document of the run from its branch records."""
