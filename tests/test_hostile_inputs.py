@@ -114,40 +114,39 @@ def _mount_tmpfs(path, options):
 
 
 @pytest.fixture
-def readonly_dir(tmp_path):
-    d = tmp_path / "ro"
-    _mount_tmpfs(d, "ro,size=1m")
-    yield d
-    subprocess.run(["umount", str(d)])
+def tmpfs(tmp_path):
+    """tmpfs(options) -> a directory with a small tmpfs mounted on it (unmounted after)."""
+    mounted = []
+
+    def mount(options):
+        d = tmp_path / f"tmpfs{len(mounted)}"
+        _mount_tmpfs(d, options)
+        mounted.append(d)
+        return d
+    yield mount
+    for d in mounted:
+        subprocess.run(["umount", str(d)])
 
 
 @pytest.mark.parametrize("command", ["run", "network", "study"])
-def test_out_read_only(readonly_dir, command):
+def test_out_read_only(tmpfs, command):
+    readonly_dir = tmpfs("ro,size=1m")
     refused(cli(command, PAPER, *SMALL, "--out", readonly_dir / "o"), str(readonly_dir / "o"),
             "Read-only")
 
 
-@pytest.fixture
-def tiny_disk(tmp_path):
-    d = tmp_path / "tiny"
-    _mount_tmpfs(d, "size=2m")
-    yield d
-    subprocess.run(["umount", str(d)])
-
-
-def test_too_little_disk_is_refused_before_the_run(tiny_disk):
-    out = tiny_disk / "o"
+def test_too_little_disk_is_refused_before_the_run(tmpfs):
+    out = tmpfs("size=2m") / "o"
     refused(cli("run", PAPER, "--set", "network.domain_size=8",
                 "--set", "load.levels=[0.2, 0.4]", "--out", out), str(out), "free")
     assert not (out / "run.json").exists()
 
 
 @pytest.mark.parametrize("size", ["300k", "2m"])      # fills in the XDMF / in a state file
-def test_disk_that_fills_during_the_run(tmp_path, size):
+def test_disk_that_fills_during_the_run(tmpfs, size):
     # the estimate is bypassed, so the disk really fills: one line (no HDF5 diagnostics),
     # and nothing half-written is left to be read back
-    disk = tmp_path / "disk"
-    _mount_tmpfs(disk, f"size={size}")
+    disk = tmpfs(f"size={size}")
     script = ("import sys; from fenics_fiber import cli; "
               "from fenics_fiber.experiment import budget; "
               "budget.check = lambda *a, **k: None; sys.exit(cli.main(sys.argv[1:]))")
@@ -155,12 +154,9 @@ def test_disk_that_fills_during_the_run(tmp_path, size):
     p = subprocess.run([sys.executable, "-c", script, "run", PAPER,
                         "--set", "network.domain_size=8", "--set", "load.levels=[0.2, 0.4]",
                         "--out", str(out)], capture_output=True, text=True, cwd=ROOT)
-    try:
-        refused(p, "No space left on device", "rerun", running=True)
-        assert not list(out.rglob("*.tmp*"))
-        assert not (out / "results.json").exists()
-    finally:
-        subprocess.run(["umount", str(disk)])
+    refused(p, "No space left on device", "rerun", running=True)
+    assert not list(out.rglob("*.tmp*"))
+    assert not (out / "results.json").exists()
 
 
 # -- figures and study directories -------------------------------------------------------------
