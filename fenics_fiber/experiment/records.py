@@ -15,6 +15,7 @@ STATUSES = ("partial", "complete", "failed", "not_started")
 
 @dataclass
 class BranchRecord:
+    """One branch's record (docs/results.md, "branch record")."""
     name: str                        # contraction | recovery_<level> | dynamic_<phase>_<level>
     phase: str                       # contraction | recovery
     level: float | None              # the level a recovery starts from or a ramp goes to
