@@ -17,6 +17,7 @@ from fenics_fiber.experiment.budget import DiskError
 from fenics_fiber.io.files import DamagedFile
 from fenics_fiber.io.study_files import StudyError
 from fenics_fiber.network.graph import NetworkError
+from fenics_fiber.network.importers import ImportFailed
 from fenics_fiber.scene import SceneError
 
 
@@ -35,6 +36,9 @@ def _parser() -> argparse.ArgumentParser:
     n.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
     n.add_argument("--out", required=True, help="output directory")
     n.add_argument("--no-mesh", action="store_true", help="skip the gmsh mesh (network.msh)")
+    n.add_argument("--from", dest="source", metavar="FILE",
+                   help="import a network instead of generating one: the lab generator's "
+                   ".mat (nodes, fibers) or an Abaqus .inp (beam elements, node set CONNECT)")
     st = sub.add_parser("study", help="seeds x levels of a network scene (MPI: mpirun -n K): "
                         "DIR/seed_N/ and DIR/study.json (mean and standard error over seeds)")
     st.add_argument("scene", help="scene file (TOML) with geometry.type = 'network'")
@@ -46,6 +50,9 @@ def _parser() -> argparse.ArgumentParser:
     fg = sub.add_parser("figures", help="draw the paper's figures from a study directory "
                         "(PNG + PDF in DIR/figures; nothing is re-solved)")
     fg.add_argument("study_dir", help="directory written by `fenics-fiber study`")
+    mt = sub.add_parser("metrics", help="recompute one network run's metrics.json from its "
+                        "saved states (nothing is re-solved)")
+    mt.add_argument("run_dir", help="directory written by `fenics-fiber run` (a network scene)")
     sub.add_parser("scene-keys", help="print the scene key reference (markdown)")
     return p
 
@@ -70,8 +77,8 @@ def output_dir(out: str) -> Path:
 
 
 def run_command(scene_path: str, overrides: list[str], out: str) -> int:
-    """`fenics-fiber run`: one scene into DIR (results.json, states, XDMF); exit 0, or 3 when a
-    load could not be passed."""
+    """`fenics-fiber run`: one scene into DIR (results.json, states, XDMF; a network run also
+    metrics.json); exit 0, or 3 when a load could not be passed."""
     from fenics_fiber import scene as scene_mod
     from fenics_fiber.experiment import budget
     resolved = scene_mod.load(scene_path, overrides)   # bad input fails before MPI starts
@@ -83,14 +90,18 @@ def run_command(scene_path: str, overrides: list[str], out: str) -> int:
     t0 = time.perf_counter()
     if resolved["geometry"]["type"] == "network":
         from fenics_fiber.experiment import network_program
-        result = network_program.run(resolved, out_dir, progress=lambda line: print(line, flush=True),
-                                 step_progress=lambda line: print(line, file=sys.stderr,
-                                                                  flush=True))
+        result = network_program.run(resolved, out_dir,
+                                     progress=lambda line: print(line, flush=True),
+                                     step_progress=lambda line: print(line, file=sys.stderr,
+                                                                      flush=True))
     else:
         from fenics_fiber.experiment import single_beam
         result = single_beam.run(resolved, out_dir)
     doc = results_document(resolved, scene_path, overrides, result, time.perf_counter() - t0)
     write_json(out_dir / "results.json", doc)
+    if resolved["geometry"]["type"] == "network":
+        from fenics_fiber.analysis.run_metrics import evaluate_run
+        evaluate_run(out_dir)
     if result["error"]:
         print(f"fenics-fiber: stopped: {result['error']['message']}; converged states kept in "
               f"{out_dir / 'results.json'}", file=sys.stderr)
@@ -102,42 +113,53 @@ def run_command(scene_path: str, overrides: list[str], out: str) -> int:
     return 0
 
 
-def network_command(scene_path: str, overrides: list[str], out: str, mesh: bool) -> int:
-    """`fenics-fiber network`: generate (or load) and cut a scene's network; write its geometry,
-    statistics, picture and mesh."""
+def network_command(scene_path: str, overrides: list[str], out: str, mesh: bool,
+                    source: str | None = None) -> int:
+    """`fenics-fiber network`: generate (or load, or import --from a .mat/.inp) and cut a
+    scene's network; write its geometry, statistics, picture and mesh."""
     from fenics_fiber import scene as scene_mod
     resolved = scene_mod.load(scene_path, overrides)
     if resolved["geometry"]["type"] != "network":
         raise SceneError("geometry.type", "the network command needs geometry.type = 'network'",
                          resolved["geometry"]["type"])
-    from fenics_fiber.io.files import write_json
     from fenics_fiber.network.cut import scene_network
     from fenics_fiber.network.files import save_network
+    out_dir = output_dir(out)
+    t0 = time.perf_counter()
+    if source:        # the conversion is written as it is; the cut is applied when it is used
+        from fenics_fiber.network.importers import import_network
+        save_network(import_network(source, resolved), out_dir / "network.geom.json",
+                     resolved["network"])
+        resolved["network"]["file"] = str(out_dir / "network.geom.json")
+    net = scene_network(resolved, warn=lambda line: print(line, file=sys.stderr))
+    timing = {"generate": time.perf_counter() - t0}
+    if not source:
+        save_network(net, out_dir / "network.geom.json", resolved["network"])
+    _network_outputs(net, resolved, out_dir, mesh, timing)
+    return 0
+
+
+def _network_outputs(net, resolved: dict, out_dir: Path, mesh: bool, timing: dict):
+    """network.json (statistics), network.png and (if `mesh`) network.msh of a network."""
+    from fenics_fiber.io.files import write_json
+    from fenics_fiber.network.cut import network_label
     from fenics_fiber.network.plot import network_png
     from fenics_fiber.network.statistics import statistics as network_statistics
-    out_dir = output_dir(out)
-    p = resolved["network"]
-    timing = {}
-    t0 = time.perf_counter()
-    net = scene_network(resolved)
-    timing["generate"] = time.perf_counter() - t0
     stats = network_statistics(net)
-    save_network(net, out_dir / "network.geom.json", p)
     if mesh:
         from fenics_fiber.network.mesh import write_msh
         t0 = time.perf_counter()
-        write_msh(net, out_dir / "network.msh", p["elements_per_segment"])
+        write_msh(net, out_dir / "network.msh", resolved["network"]["elements_per_segment"])
         timing["mesh"] = time.perf_counter() - t0
-    network_png(net, out_dir / "network.png",
-                      f"seed {p['seed']}: {stats['n_segments']} segments, <z> = "
-                      f"{stats['mean_connectivity']:.3f}, {stats['n_attachment_nodes']} "
-                      f"attachment nodes")
+    label = network_label(resolved)
+    network_png(net, out_dir / "network.png", f"{label}: {stats['n_segments']} segments, "
+                f"<z> = {stats['mean_connectivity']:.3f}, {stats['n_attachment_nodes']} "
+                "attachment nodes")
     write_json(out_dir / "network.json", {"scene": resolved, "versions": {
         "fenics_fiber": __version__}, "timing": timing, **stats})
-    print(f"network seed {p['seed']}: {stats['n_nodes']} nodes, {stats['n_segments']} segments, "
-          f"mean connectivity {stats['mean_connectivity']:.3f}, "
-          f"{stats['n_attachment_nodes']} attachment nodes; wrote {out_dir}")
-    return 0
+    print(f"{label}: {stats['n_nodes']} nodes, {stats['n_segments']} segments, mean "
+          f"connectivity {stats['mean_connectivity']:.3f}, {stats['n_attachment_nodes']} "
+          f"attachment nodes; wrote {out_dir}")
 
 
 def study_command(scene_path: str, overrides: list[str], out: str,
@@ -184,6 +206,18 @@ def study_command(scene_path: str, overrides: list[str], out: str,
     return 3 if failed else 0
 
 
+def metrics_command(run_dir: str) -> int:
+    """`fenics-fiber metrics`: recompute one network run's metrics.json from its saved states."""
+    from fenics_fiber.analysis.run_metrics import evaluate_run
+    path = Path(run_dir)
+    if not (path / "results.json").exists():
+        raise DamagedFile(path / "results.json", "missing (give the --out directory of a network "
+                      "`fenics-fiber run`, or of one seed of a study)")
+    doc = evaluate_run(path)
+    print(f"metrics: {len(doc['levels'])} levels of {doc['run']}; wrote {path / 'metrics.json'}")
+    return 0
+
+
 def figures_command(study_dir: str) -> int:
     """`fenics-fiber figures`: the paper's figures from a study directory."""
     from fenics_fiber.analysis.figures import draw_all
@@ -212,14 +246,17 @@ def main(argv: list[str] | None = None) -> int:
             print(reference_text())
             return 0
         if args.command == "network":
-            return network_command(args.scene, args.set, args.out, not args.no_mesh)
+            return network_command(args.scene, args.set, args.out, not args.no_mesh,
+                                   args.source)
         if args.command == "study":
             return study_command(args.scene, args.set, args.out, args.metrics_only)
         if args.command == "figures":
             return figures_command(args.study_dir)
+        if args.command == "metrics":
+            return metrics_command(args.run_dir)
         return run_command(args.scene, args.set, args.out)
     except (SceneError, NetworkError, OutputError, RunConflict, DamagedFile, StudyError,
-            DiskError) as err:
+            DiskError, ImportFailed) as err:
         return _error(str(err))
     except OSError as err:                 # a full disk, a directory that went away, ...
         where = f"{err.filename}: " if err.filename else ""

@@ -105,9 +105,10 @@ SCHEMA: dict[str, dict[str, Field]] = {
         "elements": _int("elements per member (P2, 2-point Gauss)", 8, 1, 100000),
     },
     "network": {
-        "file": Field(str, "", "a network.geom.json to use instead of generating one (nodes, "
-                      "segments, domain_size; the inclusion rules are applied to it, generator "
-                      "keys are ignored); empty: generate"),
+        "file": Field(str, "", "a network.geom.json to use instead of generating one, exactly "
+                      "as it says: with attachment nodes it is already cut and used as it is; "
+                      "without, the inclusion rules are applied around its inclusion centre. "
+                      "Its domain_size is used; generator keys are ignored. Empty: generate"),
         "seed": _int("random seed of the network (numpy Generator)", 1, 0, MAX_SEED),
         "domain_size": _num("side of the square domain, L_f", 23.0, 4.0, 400.0),
         "density": _num("realised node density, nodes per L_f^2", 2.0, 0.0, 20.0,

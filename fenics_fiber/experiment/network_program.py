@@ -26,7 +26,7 @@ from fenics_fiber.experiment.records import BranchRecord
 from fenics_fiber.io.files import save_arrays
 from fenics_fiber.io.xdmf import BeamXDMF
 from fenics_fiber.model import beam
-from fenics_fiber.network.cut import scene_network
+from fenics_fiber.network.cut import network_label, scene_network
 from fenics_fiber.network.files import save_network
 from fenics_fiber.network.mesh import ATTACHMENT_TAG, mesh_network
 from fenics_fiber.network.statistics import statistics as network_statistics
@@ -40,11 +40,11 @@ REGION = REGIONS[0]     # L_f: the region of excess_length_2Lf and the force fra
 class NetworkModel:
     """Network, fiber mesh, beam forms and the rigid-inclusion Dirichlet data of a scene."""
 
-    def __init__(self, scene: dict, comm=MPI.COMM_WORLD):
+    def __init__(self, scene: dict, comm=MPI.COMM_WORLD, warn=None):
         p, inc = scene["network"], scene["inclusion"]
         self.scene = scene
         t0 = time.perf_counter()
-        self.net = scene_network(scene)
+        self.net = scene_network(scene, warn)
         self.timing = {"generate": time.perf_counter() - t0}
         t0 = time.perf_counter()
         meshes = mesh_network(self.net, p["elements_per_segment"], comm, inclusion=False,
@@ -67,7 +67,7 @@ class NetworkModel:
             self.bcs = []
         if p["boundary"] == "clamped":
             vx = compat.vertex_coordinates_by_vertex(self.mesh)
-            edge = np.flatnonzero(np.abs(vx).max(axis=1) > 0.5 * p["domain_size"] - 0.5)
+            edge = np.flatnonzero(np.abs(vx).max(axis=1) > 0.5 * self.net.domain_size - 0.5)
             self.clamped_blocks = compat.locate_vertex_dofs(V, edge)
             self.bcs.append(dolfinx.fem.dirichletbc(dolfinx.fem.Function(V),
                                                     self.clamped_blocks))
@@ -188,7 +188,7 @@ class NetworkModel:
     def effects(self) -> dict:
         """The results document's `effects`: what was built for this scene."""
         s = self.scene
-        return {"geometry": f"network, seed {s['network']['seed']}, "
+        return {"geometry": f"{network_label(s)}, "
                             f"{len(self.net.segments)} segments x "
                             f"{s['network']['elements_per_segment']} elements",
                 "kinematics": s["model"]["kinematics"],
@@ -270,7 +270,8 @@ class NetworkProgram:
         self.scene, self.out, self.progress = scene, Path(out), progress
         self.t_start = time.perf_counter()
         self.levels = sorted(scene["load"]["levels"])
-        self.model = NetworkModel(scene, comm)    # a bad network fails before DIR is claimed
+        # a bad network fails before DIR is claimed
+        self.model = NetworkModel(scene, comm, warn=progress)
         self.store = BranchStore(self.out, run_identity(scene), scene, progress)
         self.store.claim()
         save_network(self.model.net, self.out / "network.geom.json", scene["network"])
@@ -381,7 +382,7 @@ class NetworkProgram:
         if self.scene["solver"]["path"] == "dynamic":
             return _run_dynamic(self)
         model = self.model
-        self.progress(f"network seed {self.scene['network']['seed']}: "
+        self.progress(f"{network_label(self.scene)}: "
                       f"{len(model.net.segments)} segments, {len(model.net.attachment)} "
                       f"attachment nodes, {model.forms.V.dofmap.index_map.size_global * 3} dofs")
         contraction = self.contract()

@@ -2,6 +2,8 @@
 without an attachment node dropped; and the network of a scene (generated or from a file)."""
 from __future__ import annotations
 
+from pathlib import Path
+
 import networkx as nx
 import numpy as np
 
@@ -10,14 +12,37 @@ from fenics_fiber.network.generate import generate
 from fenics_fiber.network.graph import Network, NetworkError, compact_with_map
 
 
-def scene_network(scene: dict) -> Network:
-    """The network of a scene: network.file if given, else generated; inclusion rules applied."""
+def scene_network(scene: dict, warn=None) -> Network:
+    """The network of a scene: generated, or network.file used exactly as the file says.
+
+    A file with attachment nodes is already cut: it is used as it is, with its inclusion
+    (whose diameter must be the scene's inclusion.diameter). A file without attachment nodes
+    is uncut: the inclusion rules are applied to it around the file's inclusion centre.
+    `warn(line)` hears about segments shorter than network.min_segment in a file."""
     p, inc = scene["network"], scene["inclusion"]
-    if p["file"]:
-        net = load_network(p["file"])
-    else:
-        net = generate(p)
-    return cut_inclusion(net, inc["diameter"], p["min_segment"])
+    if not p["file"]:
+        return cut_inclusion(generate(p), inc["diameter"], p["min_segment"])
+    net = load_network(p["file"])
+    if abs(2 * net.radius - inc["diameter"]) > 1e-9 * inc["diameter"]:
+        raise NetworkError("inclusion.diameter", f"{p['file']} has an inclusion of diameter "
+                           f"{2 * net.radius:g} L_f, the scene {inc['diameter']:g}; make them "
+                           "agree")
+    short = np.flatnonzero(net.lengths() < p["min_segment"]) if len(net.segments) else []
+    if len(short) and warn is not None:
+        warn(f"WARNING: {p['file']}: {len(short)} segment(s) shorter than network.min_segment "
+             f"= {p['min_segment']:g} L_f (first segments[{short[0]}], "
+             f"{net.lengths()[short[0]]:.3g} L_f); they are kept and cost Newton iterations")
+    if len(net.attachment):
+        report = dict(net.report, cut_by="the file (its attachment nodes are used as given)")
+        return Network(net.nodes, net.segments, net.attachment, net.domain_size, net.center,
+                       net.radius, report)
+    return cut_inclusion(net, inc["diameter"], p["min_segment"], center=net.center)
+
+
+def network_label(scene: dict) -> str:
+    """How outputs name a scene's network: its seed, or its file."""
+    p = scene["network"]
+    return f"network file {Path(p['file']).name}" if p["file"] else f"network seed {p['seed']}"
 
 
 def cut_inclusion(net: Network, diameter: float, min_segment: float,

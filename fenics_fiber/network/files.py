@@ -55,17 +55,43 @@ def load_network(path: Path):
     if len(loops):
         raise bad(f"{len(loops)} self-loop segment(s), first segments[{loops[0]}]")
     size = doc["domain_size"]
-    if not isinstance(size, (int, float)) or not (0 < size <= 1e4):
+    if not isinstance(size, (int, float)) or isinstance(size, bool) or not (0 < size <= 1e4):
         raise bad(f"domain_size must be a number in (0, 1e4] (got {size!r})")
+    _check_geometry(nodes, segments, float(size), bad)
     inc = doc.get("inclusion") or {"center": [0.0, 0.0], "radius": 1.0}
     try:
         center = tuple(float(c) for c in inc["center"])
         radius = float(inc["radius"])
     except (KeyError, TypeError, ValueError):
         raise bad("inclusion must be {\"center\": [x, y], \"radius\": R}") from None
+    if len(center) != 2 or not all(np.isfinite(center)) or not (np.isfinite(radius)
+                                                                and radius > 0):
+        raise bad(f"inclusion must have a finite centre [x, y] and radius > 0 (got {inc!r})")
     return Network(nodes, segments.astype(np.int64), attachment=attachment.astype(np.int64),
                    domain_size=float(size), center=center, radius=radius,
                    report=doc.get("report", {}))
+
+
+def _check_geometry(nodes: np.ndarray, segments: np.ndarray, size: float, bad):
+    """Nodes inside the domain, no two nodes at one point, no segment twice."""
+    outside = np.flatnonzero(np.abs(nodes).max(axis=1) > 0.5 * size * (1 + 1e-9))
+    if len(outside):
+        raise bad(f"{len(outside)} node(s) outside the {size:g} L_f square domain_size "
+                  f"says, first nodes[{outside[0]}] = {nodes[outside[0]].tolist()}")
+    _, first, counts = np.unique(nodes, axis=0, return_index=True, return_counts=True)
+    if (counts > 1).any():
+        twice = np.flatnonzero(counts > 1)
+        where = nodes[first[twice[0]]]
+        same = np.flatnonzero((nodes == where).all(axis=1))
+        raise bad(f"{int((counts[twice] - 1).sum())} duplicated node(s) (two nodes at one "
+                  f"point), first nodes[{same[0]}] = nodes[{same[1]}] = {where.tolist()}")
+    if len(segments):
+        pairs = np.sort(segments, axis=1)
+        _, first, counts = np.unique(pairs, axis=0, return_index=True, return_counts=True)
+        if (counts > 1).any():
+            i = first[np.flatnonzero(counts > 1)[0]]
+            raise bad(f"{int((counts - 1).sum())} segment(s) listed twice, first "
+                      f"segments[{i}] = {segments[i].tolist()}")
 
 
 def _table(value, kind, name, bad) -> np.ndarray:
