@@ -110,6 +110,12 @@ SCHEMA: dict[str, dict[str, Field]] = {
                       "without, the inclusion rules are applied around its inclusion centre. "
                       "Its domain_size is used; generator keys are ignored. Empty: generate"),
         "seed": _int("random seed of the network (numpy Generator)", 1, 0, MAX_SEED),
+        "generator": _choice("annealing: this project's generator (narrow length distribution); "
+                             "lab: the Notbohm lab's algorithm from its description "
+                             "(experimental: its statistics do not yet match the lab's, see "
+                             "README)", "annealing", ("annealing", "lab")),
+        "lab_size": _num("lab generator: side of its square in the lab's units (the lab: 25, "
+                         "which becomes ~50-100 L_f before the crop)", 25.0, 5.0, 100.0),
         "domain_size": _num("side of the square domain, L_f", 23.0, 4.0, 400.0),
         "density": _num("realised node density, nodes per L_f^2", 2.0, 0.0, 20.0,
                         open_lo=True),

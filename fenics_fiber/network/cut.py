@@ -10,6 +10,7 @@ import numpy as np
 from fenics_fiber.network.files import load_network
 from fenics_fiber.network.generate import generate
 from fenics_fiber.network.graph import Network, NetworkError, compact_with_map
+from fenics_fiber.network.lab_generator import lab_network
 
 
 def scene_network(scene: dict, warn=None) -> Network:
@@ -21,7 +22,8 @@ def scene_network(scene: dict, warn=None) -> Network:
     `warn(line)` hears about segments shorter than network.min_segment in a file."""
     p, inc = scene["network"], scene["inclusion"]
     if not p["file"]:
-        return cut_inclusion(generate(p), inc["diameter"], p["min_segment"])
+        net = lab_network(p) if p["generator"] == "lab" else generate(p)
+        return cut_inclusion(net, inc["diameter"], p["min_segment"])
     net = load_network(p["file"])
     if abs(2 * net.radius - inc["diameter"]) > 1e-9 * inc["diameter"]:
         raise NetworkError("inclusion.diameter", f"{p['file']} has an inclusion of diameter "

@@ -9,7 +9,8 @@ from pathlib import Path
 
 import numpy as np
 
-from fenics_fiber.network.graph import Network
+from fenics_fiber.network.convert import to_network
+from fenics_fiber.network.graph import Network, NetworkError
 
 BEAM_TYPES = ("B21", "B22", "B31", "B32")      # 2-node and 3-node beams: one segment each
 ATTACHMENT_SET = "CONNECT"                     # the .inp node set tied to the inclusion
@@ -51,37 +52,14 @@ def read_mat(path: Path) -> tuple[np.ndarray, np.ndarray]:
 
 
 def from_mat(path: Path, domain_size: float) -> Network:
-    """The lab generator's output as an uncut network in L_f:
-    1. self-loops and repeated fibers dropped (the first of each pair kept);
-    2. scaled about the origin by 1/s, s the mean length of the segments kept by step 3
-       (found by fixed-point iteration, so the kept segments have mean length exactly 1);
-    3. cropped to the domain_size square: a segment is kept if both its ends are inside;
-    4. unused nodes dropped (the others keep their order); segments as (smaller, larger)."""
+    """The lab generator's output as an uncut network in L_f (fenics_fiber.network.convert:
+    self-loops and repeated fibers dropped, scaled so the kept segments have mean length 1,
+    cropped to the domain_size square, unused nodes dropped)."""
     nodes, fibers = read_mat(path)
-    loops = fibers[:, 0] == fibers[:, 1]
-    fibers = fibers[~loops]
-    _, first = np.unique(np.sort(fibers, axis=1), axis=0, return_index=True)
-    unique = fibers[np.sort(first)]
-    lengths = np.hypot(*(nodes[unique[:, 0]] - nodes[unique[:, 1]]).T)
-    half = 0.5 * domain_size
-    scale = lengths.mean()
-    for _ in range(100):
-        kept = (np.abs(nodes / scale).max(axis=1) <= half)[unique].all(axis=1)
-        if not kept.any():
-            raise _bad(path, f"no fiber lies inside a {domain_size:g} L_f square")
-        new = lengths[kept].mean()
-        if new == scale:
-            break
-        scale = new
-    X = nodes * (1.0 / scale)
-    kept_fibers = unique[(np.abs(X).max(axis=1) <= half)[unique].all(axis=1)]
-    used = np.unique(kept_fibers)
-    remap = np.full(len(X), -1, dtype=np.int64)
-    remap[used] = np.arange(len(used))
-    return Network(X[used], np.sort(remap[kept_fibers], axis=1), domain_size=domain_size,
-                   report={"source": Path(path).name, "self_loops_dropped": int(loops.sum()),
-                           "duplicate_fibers_dropped": int(len(fibers) - len(unique)),
-                           "scale_network_units_per_Lf": float(scale)})
+    try:
+        return to_network(nodes, fibers, domain_size, {"source": Path(path).name})
+    except NetworkError as err:
+        raise _bad(path, err.reason) from None
 
 
 def read_inp(path: Path) -> tuple[dict, list, list]:

@@ -1,6 +1,7 @@
 """Statistics of a network (network.json): counts, lengths, connectivity, isotropy, crossings."""
 from __future__ import annotations
 
+import networkx as nx
 import numpy as np
 from scipy.spatial import cKDTree
 
@@ -34,6 +35,13 @@ def crossings(X, E) -> int:
     return int(cross.sum())
 
 
+def triangles(net: Network) -> int:
+    """The number of 3-cycles (triangles of segments)."""
+    g = nx.Graph()
+    g.add_edges_from(net.segments.tolist())
+    return sum(nx.triangles(g).values()) // 3
+
+
 def statistics(net: Network) -> dict:
     """network.json statistics; lengths in L_f, density in nodes per L_f^2."""
     lengths = net.lengths()
@@ -49,7 +57,13 @@ def statistics(net: Network) -> dict:
         "mean_degree_all_nodes": float(deg.mean()),
         "degree_histogram": {str(k): int(v) for k, v in enumerate(np.bincount(deg)) if v},
         "segment_length": {"mean": float(lengths.mean()), "std": float(lengths.std()),
-                           "min": float(lengths.min()), "max": float(lengths.max())},
+                           "min": float(lengths.min()), "max": float(lengths.max()),
+                           "median": float(np.median(lengths)),
+                           "p05": float(np.percentile(lengths, 5)),
+                           "fraction_below_0.2": float((lengths < 0.2).mean())},
+        "triangles_per_node": triangles(net) / len(net.nodes),
+        "interior_degree2_nodes": int(((deg == 2) & (np.abs(net.nodes - net.center).max(axis=1)
+                                                     < 0.5 * net.domain_size - 1.0)).sum()),
         "total_length": float(lengths.sum()),
         "domain_size": float(net.domain_size),
         "density": {"nodes_per_area": float(len(net.nodes) / area),

@@ -1,0 +1,197 @@
+"""The Notbohm lab's 2D simulated-annealing network generator, written from its published
+description (README, "Networks"), vectorised where the result does not change in law.
+
+In the lab's units (a square of side `lab_size`, centred on the origin):
+1. N = round(rho lx ly) nodes; 2 (NBx + NBy) of them, NBx = round(N / 2 lx), placed uniformly
+   on the four edges and fixed, the rest uniform in the square;
+2. target valencies 3, 4, 5, ... drawn from network.valency;
+3. linking: each node in turn, for each missing link, picks uniformly one of its `candidates`
+   nearest nodes (itself included), again while the pick is saturated (at most 2000 picks);
+4. length optimisation toward l_fiber: 5 rounds of 15 passes minimising sum (l - l_fiber)^2;
+   round j has the step size linspace(1, 0.1, 5)[j], the swap fraction
+   linspace(0.3, 0.02, 5)[j] and the skip threshold 3 (median length - l_fiber)^2. A pass is,
+   with probability 1 - swap fraction, a move pass: every interior node takes a uniform random
+   step (each coordinate within +- step x (1 - moves accepted / moves possible in the round)),
+   kept if the energy of its fibers falls, or with probability 5% if it rises by less than
+   20%; otherwise a swap pass: every node whose fiber energy exceeds the skip threshold moves
+   the far end of its worst fiber to a node 0.5-2 l_fiber away that it is not linked to, when
+   that lowers the fiber's energy;
+5. branch optimisation: 4 passes moving each interior node halfway toward the straight line
+   through its most opposite pair of neighbours;
+6. zero-length and repeated fibers dropped, scaled to mean segment length L_f and cropped to
+   the domain (fenics_fiber.network.convert).
+
+Our reading where the description is silent: moves of one independent set of nodes (a graph
+colouring: no two share a fiber) are tried together, which gives each node the energy change
+it would have alone; "moves possible" counts the interior nodes times the passes of a round;
+a swap changes the fiber's end (both end nodes' degrees change); the straightening fraction
+is 1/2. The valency, the candidates and the domain come from the scene's [network] table.
+"""
+from __future__ import annotations
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from fenics_fiber.network.convert import to_network
+from fenics_fiber.network.generate import _adjacency, _colour_classes, _straighten
+from fenics_fiber.network.graph import Network
+
+RHO = 9.6                  # nodes per lab unit^2 (6 x 1.6)
+L_FIBER = 0.1              # the annealing target length, lab units
+MAX_PICKS = 2000
+ROUNDS, PASSES = 5, 15
+STEPS = np.linspace(1.0, 0.1, ROUNDS)
+SWAP_FRACTIONS = np.linspace(0.3, 0.02, ROUNDS)
+UPHILL_PROBABILITY, UPHILL_LIMIT = 0.05, 0.2
+SWAP_WINDOW = (0.5, 2.0)   # x l_fiber
+BRANCH_PASSES, BRANCH_FRACTION = 4, 0.5
+
+
+def lab_network(p: dict) -> Network:
+    """An uncut network of the scene's [network] table by the lab's algorithm."""
+    rng = np.random.default_rng(p["seed"])
+    X, fixed = _place(rng, p["lab_size"])
+    valency = np.asarray(p["valency"], float)
+    targets = rng.choice(np.arange(3, 3 + len(valency)), size=len(X), p=valency / valency.sum())
+    E = _link(X, targets, p["candidates"], rng)
+    E = E[E[:, 0] != E[:, 1]]
+    E = np.unique(np.sort(E, axis=1), axis=0)
+    X, E = _optimise_lengths(X, E, fixed, rng)
+    free = ~fixed
+    for _ in range(BRANCH_PASSES):
+        classes = [c[free[c]] for c in _colour_classes(len(X), E)]
+        X = _straighten(X, E, classes, BRANCH_FRACTION)
+    return to_network(X, E, p["domain_size"], {"generator": "lab", "lab_size": p["lab_size"],
+                                               "lab_nodes": len(X), "lab_fibers": len(E)})
+
+
+def _place(rng, size: float) -> tuple[np.ndarray, np.ndarray]:
+    """Nodes: fixed ones spread uniformly on the four edges, the rest uniform inside."""
+    n = int(round(RHO * size * size))
+    nb = int(round(n / (2 * size)))
+    h = 0.5 * size
+    along = rng.uniform(-h, h, size=(4, nb))
+    edges = np.concatenate([np.c_[along[0], np.full(nb, -h)], np.c_[along[1], np.full(nb, h)],
+                            np.c_[np.full(nb, -h), along[2]], np.c_[np.full(nb, h), along[3]]])
+    inner = rng.uniform(-h, h, size=(n - 4 * nb, 2))
+    fixed = np.r_[np.ones(4 * nb, bool), np.zeros(len(inner), bool)]
+    return np.vstack([edges, inner]), fixed
+
+
+def _link(X, targets, candidates, rng) -> np.ndarray:
+    """Each node in turn picks uniformly among its nearest until its valency is reached."""
+    k = min(candidates, len(X))
+    _, near = cKDTree(X).query(X, k=k)
+    degree = np.zeros(len(X), dtype=np.int64)
+    links = []
+    picks = _uniform_picks(rng, k)
+    for i in range(len(X)):
+        tries = 0
+        while degree[i] < targets[i] and tries < MAX_PICKS:
+            tries += 1
+            j = near[i, next(picks)]
+            if degree[j] >= targets[j]:
+                continue
+            links.append((i, j))
+            degree[i] += 1
+            degree[j] += 1
+    return np.array(links, dtype=np.int64).reshape(-1, 2)
+
+
+def _uniform_picks(rng, k: int, chunk: int = 65536):
+    """An endless stream of uniform integers in [0, k), drawn in chunks."""
+    while True:
+        yield from rng.integers(0, k, size=chunk).tolist()
+
+
+def _fiber_energy(X, E):
+    return (np.hypot(*(X[E[:, 0]] - X[E[:, 1]]).T) - L_FIBER) ** 2
+
+
+def _optimise_lengths(X, E, fixed, rng):
+    """Rounds of move and swap passes (module doc, step 4)."""
+    X = X.copy()
+    for r in range(ROUNDS):
+        lengths = np.hypot(*(X[E[:, 0]] - X[E[:, 1]]).T)
+        skip = 3.0 * (np.median(lengths) - L_FIBER) ** 2
+        accepted, possible = 0, PASSES * int((~fixed).sum())
+        for _ in range(PASSES):
+            if rng.random() < SWAP_FRACTIONS[r]:
+                E = _swap_pass(X, E, skip, rng)
+            else:
+                accepted = _move_pass(X, E, fixed, STEPS[r], accepted, possible, rng)
+    return X, E
+
+
+def _move_pass(X, E, fixed, step, accepted, possible, rng) -> int:
+    """One move pass over the interior nodes, class by class; returns the accepted count."""
+    ptr, nbr = _adjacency(len(X), E)
+    for cls in _colour_classes(len(X), E):
+        cls = cls[~fixed[cls]]
+        if not len(cls):
+            continue
+        counts = ptr[cls + 1] - ptr[cls]
+        owner = np.repeat(np.arange(len(cls)), counts)
+        idx = np.concatenate([nbr[ptr[a]:ptr[a + 1]] for a in cls])
+        size = step * max(1.0 - accepted / possible, 0.0)
+        trial = X[cls] + rng.uniform(-size, size, size=(len(cls), 2))
+
+        def energy(pos):
+            d = X[idx] - pos[owner]
+            return np.bincount(owner, weights=(np.hypot(d[:, 0], d[:, 1]) - L_FIBER) ** 2,
+                               minlength=len(cls))
+        old, new = energy(X[cls]), energy(trial)
+        ok = (new < old) | ((rng.random(len(cls)) < UPHILL_PROBABILITY)
+                            & (new < (1 + UPHILL_LIMIT) * old))
+        X[cls[ok]] = trial[ok]
+        accepted += int(ok.sum())
+    return accepted
+
+
+def _swap_pass(X, E, skip, rng) -> np.ndarray:
+    """Nodes over the skip threshold exchange the far end of their worst fiber with a node j
+    0.5-2 l_fiber away: (i, far) and (j, y) become (i, j) and (far, y), y the far end of j's
+    worst fiber, when that lowers the two fibers' energy (degrees are kept)."""
+    E = E.copy()
+    energy = _fiber_energy(X, E)
+    node_energy = np.bincount(E.ravel(), weights=np.repeat(energy, 2), minlength=len(X))
+    tree = cKDTree(X)
+    linked = {(min(a, b), max(a, b)) for a, b in E.tolist()}
+    incident = [[] for _ in range(len(X))]
+    for k, (a, b) in enumerate(E.tolist()):
+        incident[a].append(k)
+        incident[b].append(k)
+    lo, hi = SWAP_WINDOW[0] * L_FIBER, SWAP_WINDOW[1] * L_FIBER
+
+    def other(k, node):
+        return E[k, 1] if E[k, 0] == node else E[k, 0]
+
+    def cost(a, b):
+        return (np.hypot(*(X[a] - X[b])) - L_FIBER) ** 2
+    for i in np.flatnonzero(node_energy > skip):
+        if not incident[i]:
+            continue
+        k = max(incident[i], key=lambda f: energy[f])
+        far = other(k, i)
+        near = [j for j in tree.query_ball_point(X[i], hi) if j not in (i, far)
+                and (min(i, j), max(i, j)) not in linked and incident[j]
+                and np.hypot(*(X[j] - X[i])) >= lo]
+        if not near:
+            continue
+        j = near[rng.integers(len(near))]
+        q = max(incident[j], key=lambda f: energy[f])
+        y = other(q, j)
+        if y in (i, far) or (min(far, y), max(far, y)) in linked:
+            continue
+        e1, e2 = cost(i, j), cost(far, y)
+        if e1 + e2 >= energy[k] + energy[q]:
+            continue
+        linked -= {(min(i, far), max(i, far)), (min(j, y), max(j, y))}
+        linked |= {(min(i, j), max(i, j)), (min(far, y), max(far, y))}
+        incident[far].remove(k)
+        incident[j].remove(q)
+        incident[j].append(k)
+        incident[far].append(q)
+        E[k], E[q] = (i, j), (far, y)
+        energy[k], energy[q] = e1, e2
+    return E
