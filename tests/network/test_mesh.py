@@ -89,7 +89,9 @@ def test_network_command_outputs(tmp_path):
                 "isotropy", "n_attachment_nodes", "n_crossings", "degree_histogram",
                 "dropped_clusters", "density"):
         assert key in doc
-    assert set(doc["segment_length"]) == {"mean", "std", "min", "max"}
+    assert set(doc["segment_length"]) == {"mean", "std", "min", "max", "median", "p05",
+                                          "fraction_below_0.2"}
+    assert doc["triangles_per_node"] >= 0 and doc["interior_degree2_nodes"] >= 0
     for f in ("network.geom.json", "network.png", "network.msh"):
         assert (tmp_path / f).stat().st_size > 0
     back = load_network(tmp_path / "network.geom.json")
