@@ -337,15 +337,19 @@ def _check_consistency(s: dict) -> None:
         raise SceneError("supports", "a straight beam free at both ends has no support")
 
 
-def fingerprint(scene: dict) -> str:
-    """What a run computes depends on: every setting that differs from its default, except
-    load.levels and the study table (they decide which branches and seeds exist, not what
-    one computes). A key added to the schema later, at its default, leaves it unchanged."""
+def _run_settings(scene: dict) -> dict:
+    """The settings "the same run" compares: every one that differs from its default, except
+    load.levels and the study table (they decide which branches and seeds exist, not what one
+    computes). A key added to the schema later, at its default, changes nothing."""
     d = defaults()
-    kept = {sec: {k: v for k, v in vals.items() if v != d.get(sec, {}).get(k)
+    return {sec: {k: v for k, v in vals.items() if v != d.get(sec, {}).get(k)
                   and not (sec == "load" and k == "levels")}
-            for sec, vals in scene.items() if sec != "study"}
-    return hashlib.sha1(json.dumps(kept, sort_keys=True).encode()).hexdigest()
+            for sec, vals in scene.items() if sec != "study" and isinstance(vals, dict)}
+
+
+def fingerprint(scene: dict) -> str:
+    """A hash of the run settings (_run_settings)."""
+    return hashlib.sha1(json.dumps(_run_settings(scene), sort_keys=True).encode()).hexdigest()
 
 
 def run_identity(scene: dict) -> str:
@@ -362,16 +366,11 @@ def run_identity(scene: dict) -> str:
 
 
 def differing_keys(a: dict, b: dict) -> list[str]:
-    """section.key of every setting that differs between two resolved scenes."""
-    keys = []
-    for sec in sorted(set(a) | set(b)):
-        ta, tb = a.get(sec, {}), b.get(sec, {})
-        if not (isinstance(ta, dict) and isinstance(tb, dict)):
-            keys.append(sec)
-            continue
-        keys += [f"{sec}.{k}" for k in sorted(set(ta) | set(tb)) if ta.get(k) != tb.get(k)
-                 and not (sec == "load" and k == "levels") and sec != "study"]
-    return keys
+    """section.key of every run setting that differs between two resolved scenes."""
+    sa, sb = _run_settings(a), _run_settings(b)
+    return [f"{sec}.{k}" for sec in sorted(set(sa) | set(sb))
+            for k in sorted(set(sa.get(sec, {})) | set(sb.get(sec, {})))
+            if sa.get(sec, {}).get(k) != sb.get(sec, {}).get(k)]
 
 
 def parse_override(text: str) -> tuple[str, Any]:

@@ -19,7 +19,7 @@ import numpy as np  # noqa: E402
 from matplotlib.collections import LineCollection  # noqa: E402
 
 from fenics_fiber.analysis import metrics as m  # noqa: E402
-from fenics_fiber.io.files import DamagedFile, load_arrays, read_json  # noqa: E402
+from fenics_fiber.io.files import DamagedFile, load_arrays, read_json, verify  # noqa: E402
 from fenics_fiber.io.results import lookup  # noqa: E402
 from fenics_fiber.io.study_files import read_study  # noqa: E402
 
@@ -206,7 +206,7 @@ def _seed_files(st: Study):
         return m.FiberState.from_arrays(load_arrays(seed_dir / entry["state_file"],
                                                     entry.get("state_sha256"), "state"))
     for entry in doc["states"]:
-        load(entry)
+        verify(seed_dir / entry["state_file"], entry.get("state_sha256"), "state")
     return doc["states"], geo, load
 
 

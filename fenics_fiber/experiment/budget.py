@@ -11,10 +11,11 @@ The estimates are deliberately high (they were fitted to the measured runs and r
 """
 from __future__ import annotations
 
-import json
 import shutil
 from pathlib import Path
 
+from fenics_fiber.network.files import load_network
+from fenics_fiber.network.graph import NetworkError
 from fenics_fiber.scene import SceneError
 
 BASE_MEMORY = 300 * 2**20
@@ -39,10 +40,10 @@ def network_size(scene: dict) -> tuple[float, float]:
     p = scene["network"]
     if p["file"]:
         try:
-            doc = json.loads(Path(p["file"]).read_text())
-            return float(len(doc["nodes"])), float(len(doc["segments"]))
-        except (OSError, ValueError, KeyError, TypeError):
-            return 0.0, 0.0          # the loader names what is wrong with the file
+            net = load_network(p["file"])
+        except NetworkError:
+            return 0.0, 0.0          # the run names what is wrong with the file
+        return float(len(net.nodes)), float(len(net.segments))
     n = p["density"] * p["domain_size"] ** 2
     return n, 1.7 * n
 

@@ -320,11 +320,13 @@ class NetworkProgram:
         xdmf = self._xdmf(name, states)
         self.recorder.start(name, phase, level, len(states), xdmf)
         before, t0 = cont.stats.snapshot(), time.perf_counter()
-        kept = len(states)
+        kept, states = len(states), list(states)
+        skip = 1 if kept else 0             # a resumed path starts at its last kept state
 
         def so_far():
-            new = [st.to_dict() for st in cont.states[1 if kept else 0:]]
-            return (states + new, Stats.total([solver, cont.stats.since(before).to_dict()])
+            """Every state of the branch so far (each converted once), counts and wall."""
+            states.extend(st.to_dict() for st in cont.states[skip + len(states) - kept:])
+            return (list(states), Stats.total([solver, cont.stats.since(before).to_dict()])
                     .to_dict(), wall + time.perf_counter() - t0)
 
         error = None

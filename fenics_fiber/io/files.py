@@ -12,6 +12,7 @@ the old file or the new one, never half of one. Non-finite floats are written as
 from __future__ import annotations
 
 import hashlib
+import io
 import json
 import math
 from pathlib import Path
@@ -90,11 +91,7 @@ def read_json(path: Path, what: str = "file") -> dict:
 
 def sha256_file(path: Path) -> str:
     """SHA-256 of a file's bytes (hex)."""
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for chunk in iter(lambda: f.read(1 << 20), b""):
-            h.update(chunk)
-    return h.hexdigest()
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
 
 
 def save_arrays(path: Path, **arrays) -> str:
@@ -106,27 +103,27 @@ def save_arrays(path: Path, **arrays) -> str:
     return sha256_file(path)
 
 
-def verify(path: Path, sha256: str | None, what: str = "file") -> Path:
-    """Raise DamagedFile unless path exists and its bytes hash to sha256."""
+def verify(path: Path, sha256: str | None, what: str = "file") -> bytes:
+    """The bytes of path; DamagedFile unless it exists and they hash to sha256."""
     path = Path(path)
     if not sha256:
         raise DamagedFile(path, f"{what} has no recorded checksum")
     try:
-        actual = sha256_file(path)
+        data = path.read_bytes()
     except FileNotFoundError:
         raise DamagedFile(path, f"{what} missing") from None
     except OSError as err:
         raise DamagedFile(path, f"{what} unreadable ({err.__class__.__name__})") from None
-    if actual != sha256:
+    if hashlib.sha256(data).hexdigest() != sha256:
         raise DamagedFile(path, f"{what} fails its checksum (damaged or replaced)")
-    return path
+    return data
 
 
 def load_arrays(path: Path, sha256: str | None, what: str = "file") -> dict:
-    """The arrays of an .npz written by save_arrays, after verifying its checksum."""
-    verify(path, sha256, what)
+    """The arrays of an .npz written by save_arrays, verified (the file is read once)."""
+    data = verify(path, sha256, what)
     try:
-        with np.load(path) as f:
+        with np.load(io.BytesIO(data)) as f:
             return {k: f[k] for k in f.files}
     except (OSError, ValueError, EOFError) as err:
         raise DamagedFile(path, f"{what} unreadable ({err.__class__.__name__})") from None

@@ -2,6 +2,7 @@
 without an attachment node dropped; and the network of a scene (generated or from a file)."""
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 
 import networkx as nx
@@ -35,9 +36,8 @@ def scene_network(scene: dict, warn=None) -> Network:
              f"= {p['min_segment']:g} L_f (first segments[{short[0]}], "
              f"{net.lengths()[short[0]]:.3g} L_f); they are kept and cost Newton iterations")
     if len(net.attachment):
-        report = dict(net.report, cut_by="the file (its attachment nodes are used as given)")
-        return Network(net.nodes, net.segments, net.attachment, net.domain_size, net.center,
-                       net.radius, report)
+        return replace(net, report=dict(net.report, cut_by="the file (its attachment nodes "
+                                        "are used as given)"))
     return cut_inclusion(net, inc["diameter"], p["min_segment"], center=net.center)
 
 

@@ -60,7 +60,7 @@ def _link(X, targets, candidates, rng):
     return np.array(sorted(links), dtype=np.int64)
 
 
-def _adjacency(n, E):
+def adjacency(n, E):
     """CSR adjacency: for node i, neighbours nbr[ptr[i]:ptr[i+1]]."""
     both = np.concatenate([E, E[:, ::-1]])
     order = np.lexsort((both[:, 1], both[:, 0]))
@@ -70,7 +70,9 @@ def _adjacency(n, E):
     return ptr, both[:, 1]
 
 
-def _colour_classes(n, E):
+def colour_classes(n, E):
+    """Independent sets of nodes (greedy graph colouring): no two nodes of a set share a
+    segment, so their moves change disjoint segments."""
     g = nx.Graph()
     g.add_nodes_from(range(n))
     g.add_edges_from(E.tolist())
@@ -84,7 +86,7 @@ def _gather(ptr, nbr, nodes):
 
 
 def _anneal(X, E, L, sweeps, T0, step0, box, rng, classes):
-    ptr, nbr = _adjacency(len(X), E)
+    ptr, nbr = adjacency(len(X), E)
     # neighbour lists per colour class, concatenated once
     prepared = []
     for cls in classes:
@@ -144,9 +146,9 @@ def _swap_endpoints(X, E, L, rng, rounds=20, worst=0.05):
     return E, swaps
 
 
-def _straighten(X, E, classes, fraction):
+def straighten(X, E, classes, fraction):
     """Move each node toward the line through its most collinear pair of neighbours."""
-    ptr, nbr = _adjacency(len(X), E)
+    ptr, nbr = adjacency(len(X), E)
     for cls in classes:
         for i in cls:
             nb = nbr[ptr[i]:ptr[i + 1]]
@@ -254,12 +256,12 @@ def _generate_once(p: dict, generation_density: float) -> Network:
     val = np.asarray(p["valency"], float)
     targets = rng.choice(np.arange(3, 3 + len(val)), size=n, p=val / val.sum())
     E = _link(X, targets, p["candidates"], rng)
-    classes = _colour_classes(n, E)
+    classes = colour_classes(n, E)
     X = _anneal(X, E, L, p["anneal_sweeps"], p["anneal_temperature"] * L**2, 0.2 * L,
                 half_gen, rng, classes)
     E, swaps = _swap_endpoints(X, E, L, rng)
-    classes = _colour_classes(n, E)
-    X = _straighten(X, E, classes, p["straighten"])
+    classes = colour_classes(n, E)
+    X = straighten(X, E, classes, p["straighten"])
     X = _anneal(X, E, L, max(p["anneal_sweeps"] // 4, 1), 0.0, 0.05 * L, half_gen, rng,
                 classes)
     # isotropic rescale about the centre so the mean segment length is exactly L_f (annealing

@@ -33,7 +33,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from fenics_fiber.network.convert import to_network
-from fenics_fiber.network.generate import _adjacency, _colour_classes, _straighten
+from fenics_fiber.network.generate import adjacency, colour_classes, straighten
 from fenics_fiber.network.graph import Network
 
 RHO = 9.6                  # nodes per lab unit^2 (6 x 1.6)
@@ -57,10 +57,9 @@ def lab_network(p: dict) -> Network:
     E = E[E[:, 0] != E[:, 1]]
     E = np.unique(np.sort(E, axis=1), axis=0)
     X, E = _optimise_lengths(X, E, fixed, rng)
-    free = ~fixed
+    classes = [c[~fixed[c]] for c in colour_classes(len(X), E)]
     for _ in range(BRANCH_PASSES):
-        classes = [c[free[c]] for c in _colour_classes(len(X), E)]
-        X = _straighten(X, E, classes, BRANCH_FRACTION)
+        X = straighten(X, E, classes, BRANCH_FRACTION)
     return to_network(X, E, p["domain_size"], {"generator": "lab", "lab_size": p["lab_size"],
                                                "lab_nodes": len(X), "lab_fibers": len(E)})
 
@@ -111,6 +110,7 @@ def _fiber_energy(X, E):
 def _optimise_lengths(X, E, fixed, rng):
     """Rounds of move and swap passes (module doc, step 4)."""
     X = X.copy()
+    moves = None
     for r in range(ROUNDS):
         lengths = np.hypot(*(X[E[:, 0]] - X[E[:, 1]]).T)
         skip = 3.0 * (np.median(lengths) - L_FIBER) ** 2
@@ -118,21 +118,30 @@ def _optimise_lengths(X, E, fixed, rng):
         for _ in range(PASSES):
             if rng.random() < SWAP_FRACTIONS[r]:
                 E = _swap_pass(X, E, skip, rng)
+                moves = None                   # the topology changed
             else:
-                accepted = _move_pass(X, E, fixed, STEPS[r], accepted, possible, rng)
+                if moves is None:
+                    moves = _move_sets(X, E, fixed)
+                accepted = _move_pass(X, moves, STEPS[r], accepted, possible, rng)
     return X, E
 
 
-def _move_pass(X, E, fixed, step, accepted, possible, rng) -> int:
-    """One move pass over the interior nodes, class by class; returns the accepted count."""
-    ptr, nbr = _adjacency(len(X), E)
-    for cls in _colour_classes(len(X), E):
+def _move_sets(X, E, fixed) -> list:
+    """Per independent set of interior nodes: the nodes, and for each of their fibers the
+    owning node's position in the set and the node at the other end."""
+    ptr, nbr = adjacency(len(X), E)
+    sets = []
+    for cls in colour_classes(len(X), E):
         cls = cls[~fixed[cls]]
-        if not len(cls):
-            continue
-        counts = ptr[cls + 1] - ptr[cls]
-        owner = np.repeat(np.arange(len(cls)), counts)
-        idx = np.concatenate([nbr[ptr[a]:ptr[a + 1]] for a in cls])
+        if len(cls):
+            owner = np.repeat(np.arange(len(cls)), ptr[cls + 1] - ptr[cls])
+            sets.append((cls, owner, np.concatenate([nbr[ptr[a]:ptr[a + 1]] for a in cls])))
+    return sets
+
+
+def _move_pass(X, moves, step, accepted, possible, rng) -> int:
+    """One move pass over the interior nodes, set by set; returns the accepted count."""
+    for cls, owner, idx in moves:
         size = step * max(1.0 - accepted / possible, 0.0)
         trial = X[cls] + rng.uniform(-size, size, size=(len(cls), 2))
 
