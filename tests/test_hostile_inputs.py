@@ -79,6 +79,9 @@ def test_empty_scene_is_refused(tmp_path):
     ("load.levels=[0.3, 0.3]", "load.levels"),
     ("network.seed=-1", "network.seed"),
     ("network.fiber_length=2", "network.fiber_length"),
+    ("network.generator='octave'", "network.generator"),
+    ("network.lab_size=1e9", "network.lab_size"),
+    ("network.lab_size=nan", "network.lab_size"),
     (("dynamics.time_step=1e-6", "solver.path='dynamic'"), "dynamics.time_step"),
 ])
 def test_values_out_of_range(tmp_path, override, key):

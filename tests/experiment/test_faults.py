@@ -123,6 +123,9 @@ def test_several_kills_of_an_mpi_study_then_the_uninterrupted_numbers(tmp_path):
             os.killpg(proc.pid, signal.SIGKILL)
             kills += 1
         proc.wait()
+        # ranks that mpirun had started outside its process group (seen in a chroot) would
+        # outlive it: they are found by the output directory on their command line
+        subprocess.run(["pkill", "-9", "-f", str(out)], capture_output=True)
     assert kills >= 2
     p = subprocess.run(study_args(out), capture_output=True, text=True, cwd=ROOT, env=env)
     assert p.returncode == 0, p.stderr[-2000:]
