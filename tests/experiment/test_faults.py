@@ -75,16 +75,34 @@ def damage(path, at=0.5, size=1024):
 
 
 # -- kills ---------------------------------------------------------------------------------------
+def kill_after_new_states(proc, out, grow, timeout=300.0):
+    """kill -9 the process group of `proc` once `grow` more state files exist under `out` than
+    when it started (a point inside the work, however fast the machine); True if it was killed
+    before it ended on its own."""
+    def count():
+        return sum(1 for _ in out.rglob("*.npz")) if out.exists() else 0
+    target, t0 = count() + grow, time.monotonic()
+    while proc.poll() is None and count() < target and time.monotonic() - t0 < timeout:
+        time.sleep(0.02)
+    killed = proc.poll() is None
+    if killed:
+        os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait()
+    # ranks that mpirun had started outside its process group (seen in a chroot) would outlive
+    # it: they are found by the output directory on their command line
+    subprocess.run(["pkill", "-9", "-f", str(out)], capture_output=True)
+    return killed
+
+
 def test_several_kills_of_a_run_then_the_uninterrupted_report(tmp_path, fine_reference):
     out = tmp_path / "killed"
     rng = np.random.default_rng(7)
     kills = 0
-    for delay in rng.uniform(2.0, 5.0, size=3):
+    for grow in rng.integers(2, 12, size=3):
         proc = subprocess.Popen(run_args(out, "load.record_every=0.005"), cwd=ROOT,
+                                start_new_session=True,
                                 stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-        time.sleep(delay)
-        proc.kill()
-        kills += proc.wait() == -signal.SIGKILL
+        kills += kill_after_new_states(proc, out, grow)
     assert kills >= 2, "the runs ended before they could be interrupted"
     p = run(out, "load.record_every=0.005")
     assert "resuming at" in p.stdout or "reused" in p.stdout
@@ -115,18 +133,11 @@ def test_several_kills_of_an_mpi_study_then_the_uninterrupted_numbers(tmp_path):
     out = tmp_path / "killed"
     rng = np.random.default_rng(3)
     kills = 0
-    for delay in rng.uniform(3.0, 7.0, size=3):
+    for grow in rng.integers(2, 12, size=3):
         proc = subprocess.Popen(study_args(out), cwd=ROOT, env=env, start_new_session=True,
                                 stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-        time.sleep(delay)
-        if proc.poll() is None:
-            os.killpg(proc.pid, signal.SIGKILL)
-            kills += 1
-        proc.wait()
-        # ranks that mpirun had started outside its process group (seen in a chroot) would
-        # outlive it: they are found by the output directory on their command line
-        subprocess.run(["pkill", "-9", "-f", str(out)], capture_output=True)
-    assert kills >= 2
+        kills += kill_after_new_states(proc, out, grow)
+    assert kills >= 2, "the studies ended before they could be interrupted"
     p = subprocess.run(study_args(out), capture_output=True, text=True, cwd=ROOT, env=env)
     assert p.returncode == 0, p.stderr[-2000:]
     levels, seeds, counts = study_numbers(out)
