@@ -221,7 +221,8 @@ SCHEMA: dict[str, dict[str, Field]] = {
                                      "floor 1e-4) before the step is cut", 1.0, 1e3),
         "stability_retries": _int("shorter retries of a step that lost stability before it "
                                   "counts as a critical point", 3, 0, 20),
-        "stability": Field(bool, True, "count negative tangent eigenvalues (MUMPS inertia)"),
+        "stability": Field(bool, True, "certify each state: inertia, Newton correction and "
+                           "lowest eigenpair from one factorisation of the tangent"),
         "branch_switching": Field(bool, True,
                                   "leave an unstable state along the critical eigenvector"),
         "branch_perturbation": _positive("smallest size of that perturbation (tried x1 and "

@@ -33,6 +33,7 @@ from fenics_fiber.network.statistics import statistics as network_statistics
 from fenics_fiber.scene import LEVEL_DECIMALS, run_identity
 from fenics_fiber.solver.continuation import Continuation
 from fenics_fiber.solver.records import ContinuationError, State, Stats
+from fenics_fiber.solver.stability import CERTIFICATE_METHOD
 
 REGION = REGIONS[0]     # L_f: the region of excess_length_2Lf and the force fractions
 
@@ -199,7 +200,7 @@ class NetworkModel:
                 "loads": ["rigid inclusion: prescribed radial contraction at "
                           f"{len(self.net.attachment)} attachment nodes"] if not self.ports
                          else ["thermal contraction of the elastic inclusion"],
-                "stability": "MUMPS inertia + lowest eigenpair" if s["solver"]["stability"]
+                "stability": CERTIFICATE_METHOD if s["solver"]["stability"]
                              else "off",
                 "stabilisation": s["solver"]["stabilisation"],
                 "inclusion": s["inclusion"]["model"] + (

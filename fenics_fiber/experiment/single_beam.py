@@ -20,6 +20,7 @@ from fenics_fiber.io.xdmf import BeamXDMF
 from fenics_fiber.model import beam, geometry
 from fenics_fiber.solver.continuation import Continuation
 from fenics_fiber.solver.records import ContinuationError
+from fenics_fiber.solver.stability import CERTIFICATE_METHOD
 from fenics_fiber.verification.elastica import column_critical_load
 
 COMPONENTS = {"u_x": 0, "u_y": 1, "theta": 2}
@@ -136,7 +137,7 @@ class BeamModel:
             "loads": {"apex_displacement": ["prescribed apex displacement"],
                       "end_rotation": ["prescribed end rotation"]}.get(
                           s["load"]["type"], ["dead tip force"]),
-            "stability": "MUMPS inertia + lowest eigenpair" if s["solver"]["stability"]
+            "stability": CERTIFICATE_METHOD if s["solver"]["stability"]
                          else "off",
             "stabilisation": s["solver"]["stabilisation"] + " (linear-algebra term, only "
                              "where plain Newton fails)",

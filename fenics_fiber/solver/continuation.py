@@ -6,8 +6,9 @@ The load is one parameter lam; `set_load(lam)` updates the Dirichlet data and th
 plain Newton fails at the minimum step, a proximal (pseudo-dynamic) iteration
     F(w) + mu * (w - w_anchor) = 0,  anchor <- w, repeated until w stops moving,
 is switched on, and its end state is polished by undamped Newton, so every accepted state
-solves the undamped equations. Each accepted state is certified: undamped residual norm,
-number of negative tangent eigenvalues (MUMPS inertia) and, in serial, the lowest eigenvalue.
+solves the undamped equations. Each accepted state is certified from one factorisation of its
+tangent (stability.TangentFactor): undamped residual norm, Newton correction, number of
+negative tangent eigenvalues (inertia) and the lowest eigenvalue, on any number of ranks.
 When the inertia grows between two states a critical point is located (root of the lowest
 eigenvalue) and the unstable state is left along the critical eigenvector (branch switching).
 """
@@ -27,7 +28,7 @@ from fenics_fiber import compat
 from fenics_fiber.solver.events import handle_events
 from fenics_fiber.solver.problem import EquilibriumProblem
 from fenics_fiber.solver.records import ContinuationError, State, Stats
-from fenics_fiber.solver.stability import InertiaCounter, lowest_modes
+from fenics_fiber.solver.stability import TangentFactor
 from fenics_fiber.solver.steps import StepControl
 
 MIN_INCREMENT = 1e-4      # L: floor of the predicted increment in the path-jump test
@@ -72,10 +73,10 @@ class Continuation:
         if opts["lu"] == "petsc":
             ksp.getPC().setFactorOrdering("amd")
             ksp.getPC().setFactorShift(PETSc.Mat.FactorShiftType.NONE, 0.0)
-        self.inertia = InertiaCounter(comm) if opts["stability"] else None
         self.constrained = np.unique(np.concatenate(
             [bc.dof_indices()[0] for bc in bcs])) if bcs else np.zeros(0, dtype=np.int32)
         n_local = self.x.getLocalSize()
+        self.tangent = TangentFactor(comm, self.constrained[self.constrained < n_local])
         mask = np.ones(n_local)
         mask[self.constrained[self.constrained < n_local]] = 0.0
         self.free = np.flatnonzero(mask).astype(np.int32)
@@ -150,8 +151,9 @@ class Continuation:
         p.J(self.x, A)
         diag_mean = float(np.mean(np.abs(A.getDiagonal().array[self.free]))) if \
             self.free.size else 1.0
-        if curvature is None and self.serial:
-            curvature = lowest_modes(A, self.free, 1)[0][0]
+        if curvature is None:
+            vals = self._lowest_modes()[0]
+            curvature = vals[0] if vals.size else 0.0
         floor = max(2.0 * abs(curvature or 0.0), PROXIMAL_FLOOR * diag_mean)
         mu = max(self.opts["proximal_weight"] * diag_mean, floor)
         p.anchor = self.x.copy()
@@ -218,6 +220,13 @@ class Continuation:
         return fint
 
     # -- certificate ---------------------------------------------------------------------
+    def _lowest_modes(self, k: int = 1) -> tuple[np.ndarray, np.ndarray]:
+        """The tangent at the current state, factorised once (inertia in
+        self.tangent.negative), and its k lowest eigenpairs (stability.TangentFactor)."""
+        self.problem.J(self.x, self.newton.A)
+        self.tangent.factor(self.newton.A)
+        return self.tangent.lowest(k)
+
     def certify(self, lam: float, iterations: int, step: float, how: str) -> State:
         """The certified State of the current w at load lam (docs/model.md section 6)."""
         t0 = time.perf_counter()
@@ -231,13 +240,12 @@ class Continuation:
         energy = self.comm.allreduce(dolfinx.fem.assemble_scalar(self._energy_form))
         work = lam * self.f_ref.dot(self.x) if self.f_ref is not None else 0.0
         neg = min_eig = correction = None
-        if self.inertia is not None:
-            p.J(self.x, self.newton.A)
-            neg = self.inertia.negative_eigenvalues(self.newton.A)
-            correction = self.inertia.correction(b)
-            if self.serial:
-                vals, _ = lowest_modes(self.newton.A, self.free, 1, negative=neg)
-                min_eig = float(vals[0])
+        if self.opts["stability"]:
+            self.problem.J(self.x, self.newton.A)
+            neg = self.tangent.factor(self.newton.A)
+            correction = self.tangent.correction(b)
+            vals, _ = self.tangent.lowest(1)
+            min_eig = float(vals[0]) if vals.size else None
         # the residual alone certifies nothing when the tangent is nearly singular. The
         # certificate is the Newton correction |K^-1 r| (the estimated distance to the
         # equilibrium); residual/|lambda_min| is its worst case, reported beside it
@@ -276,8 +284,10 @@ class Continuation:
                 raise ContinuationError("no equilibrium while locating a critical point", lam,
                                         lam_a)
             solved.append((lam, self.x.array.copy()))
-            self.problem.J(self.x, self.newton.A)
-            value = lowest_modes(self.newton.A, self.free, 1)[0][0]
+            vals = self._lowest_modes()[0]
+            if not vals.size:
+                raise ContinuationError("the lowest eigenpair did not converge", lam, lam_a)
+            value = vals[0]
             bracket["pos" if value > 0 else "neg"] = lam
             return value
 
@@ -299,8 +309,9 @@ class Continuation:
         """Leave an unstable equilibrium along the lowest eigenvector; None if no stable one."""
         if not (self.serial and self.opts["branch_switching"]):
             return None
-        self.problem.J(self.x, self.newton.A)
-        vals, vecs = lowest_modes(self.newton.A, self.free, 1)
+        vals, vecs = self._lowest_modes()
+        if not vals.size:
+            return None
         phi = vecs[:, 0]
         disp = np.abs(phi).max()
         phi *= self.opts["branch_perturbation"] / disp

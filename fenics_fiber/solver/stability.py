@@ -1,92 +1,159 @@
-"""Stability of an equilibrium from its tangent stiffness K (symmetric, Dirichlet rows = identity).
+"""Stability of an equilibrium from one symmetric factorisation of its tangent stiffness K.
 
-- inertia: the number of negative eigenvalues of K from a MUMPS LDL^T factorisation
-  (INFOG(12)); works in parallel and costs one symmetric factorisation.
-- lowest_modes: the eigenvalues nearest zero and their eigenvectors on the free dofs (scipy,
-  serial), used to locate critical points and to leave unstable states.
+`TangentFactor.factor(K)` factorises K = L D L^T once; that factorisation serves
+- the inertia: the number of negative eigenvalues (negative pivots, Sylvester's law);
+- the Newton correction |K^-1 r| (the certificate's distance to the equilibrium);
+- the eigenpairs nearest zero: SLEPc Krylov-Schur with a shift-invert transform about 0 whose
+  linear solver is that same factorisation (no second factorisation).
+Serial: PETSc's own Cholesky with AMD ordering (its inertia agreed with MUMPS' pivoted LDL^T
+on every indefinite and near-singular tangent tried, at a fraction of the cost); on several
+ranks: MUMPS LDL^T. The same code path on any number of ranks.
+
+Dirichlet rows of K (an exact unit vector each) get the diagonal 2 max|diag K|, above every
+eigenvalue of the free block's lower end (lambda_min <= min K_ii), so no constrained dof is
+mistaken for the lowest mode; their eigenvalues are positive, so the inertia is unchanged.
 """
 from __future__ import annotations
 
 import numpy as np
 import scipy.sparse
-import scipy.sparse.linalg
+from mpi4py import MPI
 from petsc4py import PETSc
+from slepc4py import SLEPc
 
-V0_SEED = 20261216      # seed of the Lanczos start vector (results must not depend on history)
+CERTIFICATE_METHOD = ("one LDL^T factorisation of the tangent (PETSc Cholesky, AMD; MUMPS on "
+                      "several ranks): inertia, Newton correction, lowest eigenpair (SLEPc "
+                      "Krylov-Schur, shift-invert on that factorisation)")
+EIGEN_TOL = 1e-12         # relative tolerance of the eigenvalues (SLEPc convergence test)
+EIGEN_MAX_IT = 1000       # Krylov-Schur restarts
+EXTRA_VECTORS = 5         # subspace size = requested pairs + this (5 solves a restart)
 
 
-class InertiaCounter:
-    """Counts negative eigenvalues of a matrix with a reusable MUMPS Cholesky (LDL^T) solver."""
+class TangentFactor:
+    """One factorisation of the tangent per state: inertia, K^-1 r and the lowest modes."""
 
-    def __init__(self, comm):
+    def __init__(self, comm, constrained: np.ndarray):
+        """`constrained`: local indices (owned rows) of the Dirichlet dofs."""
+        self.comm = comm
+        self.constrained = constrained
         self.ksp = PETSc.KSP().create(comm)
         self.ksp.setType("preonly")
         pc = self.ksp.getPC()
         pc.setType("cholesky")
-        pc.setFactorSolverType("mumps")
+        self.serial = comm.size == 1
+        if self.serial:
+            pc.setFactorSolverType("petsc")
+            pc.setFactorOrdering("amd")
+            pc.setFactorShift(PETSc.Mat.FactorShiftType.NONE, 0.0)
+        else:
+            pc.setFactorSolverType("mumps")
+        self.A: PETSc.Mat | None = None
+        self.negative: int | None = None
 
-    def negative_eigenvalues(self, A: PETSc.Mat) -> int:
-        """The number of negative eigenvalues of symmetric A (LDL^T inertia, MUMPS INFOG(12))."""
+    def factor(self, A: PETSc.Mat) -> int:
+        """Factorise K (its Dirichlet diagonal is raised in place, see the module docstring);
+        returns the number of negative eigenvalues."""
+        diag = A.getDiagonal()
+        values = diag.array
+        big = self.comm.allreduce(float(np.abs(values).max()) if values.size else 0.0,
+                                  op=MPI.MAX)
+        values[self.constrained] = 2.0 * big if big > 0 else 1.0
+        A.setDiagonal(diag, addv=PETSc.InsertMode.INSERT_VALUES)
+        diag.destroy()
         A.setOption(PETSc.Mat.Option.SYMMETRIC, True)
         self.ksp.setOperators(A)
         pc = self.ksp.getPC()
-        pc.setFactorSetUpSolverType()
-        F = pc.getFactorMatrix()
-        F.setMumpsIcntl(13, 1)   # no ScaLAPACK on the root node: INFOG(12) exact in parallel
-        F.setMumpsIcntl(24, 1)   # null pivot detection instead of failure at singular K
+        if not self.serial:
+            pc.setFactorSetUpSolverType()
+            F = pc.getFactorMatrix()
+            F.setMumpsIcntl(13, 1)   # no ScaLAPACK on the root node: INFOG(12) exact
+            F.setMumpsIcntl(24, 1)   # null pivot detection instead of failure at singular K
         pc.setUp()
-        return int(F.getMumpsInfog(12))
+        F = pc.getFactorMatrix()
+        self.negative = int(F.getInertia()[0] if self.serial else F.getMumpsInfog(12))
+        self.A = A
+        return self.negative
 
     def correction(self, r: PETSc.Vec) -> float:
-        """max |K^-1 r| with the factorisation of the last negative_eigenvalues call: the
-        Newton correction, i.e. the estimated distance of the state to the equilibrium."""
+        """max |K^-1 r| with the last factorisation: the Newton correction, i.e. the
+        estimated distance of the state to the equilibrium. Call it before lowest(), which
+        hands the factorisation to SLEPc."""
+        if self.A is None:
+            raise RuntimeError("correction() needs a factorisation not yet used by lowest()")
         d = r.duplicate()
         self.ksp.solve(r, d)
         value = d.norm(PETSc.NormType.INFINITY)
         d.destroy()
         return value
 
+    def lowest(self, k: int = 1) -> tuple[np.ndarray, np.ndarray]:
+        """The k algebraically lowest eigenpairs of the last factorised K (free dofs).
+
+        Computes the (negative + k) eigenvalues nearest zero and returns the k lowest of them
+        ascending: with no negative eigenvalue these are the k lowest; otherwise the lowest
+        of those (not provably the global minimum). Vectors: local owned entries, zero on
+        constrained dofs, sign fixed by their largest entry (positive), so a result does not
+        depend on the start vector or the number of ranks."""
+        A = self.A
+        if A is None:
+            raise RuntimeError("lowest() needs factor() first")
+        n = A.getSize()[0] - self.comm.allreduce(len(self.constrained))
+        nev = min(self.negative + k, n)
+        eps = SLEPc.EPS().create(self.comm)
+        eps.setOperators(A)
+        eps.setProblemType(SLEPc.EPS.ProblemType.HEP)
+        eps.setDimensions(nev, min(nev + EXTRA_VECTORS, A.getSize()[0]))
+        eps.setWhichEigenpairs(SLEPc.EPS.Which.TARGET_MAGNITUDE)
+        eps.setTarget(0.0)
+        eps.setTolerances(EIGEN_TOL, EIGEN_MAX_IT)
+        st = eps.getST()
+        st.setType("sinvert")
+        st.setShift(0.0)
+        st.setKSP(self.ksp)
+        v0 = A.createVecRight()
+        lo, hi = v0.getOwnershipRange()
+        v0.array[:] = _hashed(np.arange(lo, hi))      # a fixed function of the global index
+        eps.setInitialSpace([v0])
+        eps.solve()
+        found = eps.getConverged()
+        pairs = []
+        for i in range(found):
+            v = A.createVecRight()
+            lam = eps.getEigenpair(i, v).real
+            pairs.append((lam, self._normalised(v.array.copy())))
+            v.destroy()
+        eps.destroy()
+        v0.destroy()
+        self.A = None                 # SLEPc has reset the solver: factor() again first
+        pairs.sort(key=lambda p: p[0])
+        pairs = pairs[:k]
+        vals = np.array([p[0] for p in pairs])
+        vecs = np.column_stack([p[1] for p in pairs]) if pairs else \
+            np.zeros((A.getLocalSize()[0], 0))
+        return vals, vecs
+
+    def _normalised(self, v: np.ndarray) -> np.ndarray:
+        """v with zero constrained entries, unit 2-norm, positive largest entry (ties: the
+        lowest-ranked one)."""
+        v[self.constrained] = 0.0
+        i = int(np.argmax(np.abs(v))) if v.size else 0
+        peaks = self.comm.allgather((float(abs(v[i])), float(v[i])) if v.size else (0.0, 0.0))
+        sign = 1.0 if max(peaks, key=lambda p: p[0])[1] >= 0 else -1.0
+        norm = np.sqrt(self.comm.allreduce(float(v @ v)))
+        return v * (sign / norm if norm > 0 else 1.0)
+
     def destroy(self):
         """Free the factorisation."""
         self.ksp.destroy()
+
+
+def _hashed(i: np.ndarray) -> np.ndarray:
+    """Pseudo-random numbers in [-0.5, 0.5) from global indices (partition independent)."""
+    x = np.sin(i.astype(float) * 12.9898 + 78.233) * 43758.5453
+    return x - np.floor(x) - 0.5
 
 
 def to_scipy(A: PETSc.Mat) -> scipy.sparse.csr_matrix:
     """A PETSc AIJ matrix as scipy CSR (serial)."""
     indptr, indices, data = A.getValuesCSR()
     return scipy.sparse.csr_matrix((data, indices, indptr), shape=A.getSize())
-
-
-def lowest_modes(A: PETSc.Mat, free: np.ndarray, k: int = 1, negative: int | None = None):
-    """The k algebraically lowest eigenpairs of K restricted to the free dofs `free`.
-
-    Returns (values ascending, vectors in full numbering with zeros on constrained dofs).
-    Dense up to 400 free dofs (cheaper than Lanczos there; dense eigh at 1,500 dofs costs
-    ~0.5 s a state). Above, shift-invert Lanczos about sigma = 0-: with no
-    negative eigenvalue (`negative` = 0, from the inertia) the k eigenvalues just above sigma
-    are the lowest; otherwise the negative + k eigenvalues nearest zero are computed and the
-    lowest returned (the lowest of those, not provably the global minimum).
-    """
-    K = to_scipy(A)[free][:, free]
-    n = K.shape[0]
-    k = min(k, n)
-    if n <= 400:
-        vals, vecs = np.linalg.eigh(K.toarray())
-        vals, vecs = vals[:k], vecs[:, :k]
-    else:
-        scale = abs(K.diagonal()).max()
-        sigma = -1e-12 * scale
-        # a fixed start vector: ARPACK's own random one depends on how many solves the
-        # process made before, so a resumed run would see other eigenvector signs and round-off
-        v0 = np.random.default_rng(V0_SEED).standard_normal(n)
-        if negative:
-            vals, vecs = scipy.sparse.linalg.eigsh(K.tocsc(), k=min(negative + k, n - 1),
-                                                   sigma=sigma, which="LM", v0=v0)
-        else:
-            vals, vecs = scipy.sparse.linalg.eigsh(K.tocsc(), k=k, sigma=sigma, which="LA",
-                                                   v0=v0)
-        order = np.argsort(vals)[:k]
-        vals, vecs = vals[order], vecs[:, order]
-    full = np.zeros((A.getSize()[0], len(vals)))
-    full[free] = vecs
-    return vals, full
