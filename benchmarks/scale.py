@@ -74,8 +74,9 @@ def iteration_split(size: float, density: float) -> dict:
                                                      "output.xdmf=false"])
     prog = NetworkProgram(scene, tmp / "run", progress=lambda *a: None)
     c, p = prog.cont, prog.cont.problem
-    for lam in (0.05, 0.1):
-        c.solve_at(lam)
+    for lam in np.linspace(0.005, 0.1, 20):      # small steps: every solve converges
+        if not c.solve_at(lam)[0]:
+            raise SystemExit(f"scale: no equilibrium at eps_r = {lam:.3f} ({size}:{density})")
     A, b = c.newton.A, c.newton.b
     V = prog.model.forms.V
     trivial = compat.form(ufl.inner(ufl.TrialFunction(V), ufl.TestFunction(V))

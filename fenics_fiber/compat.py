@@ -41,6 +41,37 @@ def function_space(mesh, family: str, degree: int, shape: tuple = ()):
     return dolfinx.fem.functionspace(mesh, (family, degree, shape))
 
 
+def quadrature_space(mesh, degree: int):
+    """Scalar quadrature space at the points of the default rule of this degree (the points
+    of `dx` with metadata quadrature_degree = degree)."""
+    if LEGACY:
+        el = ufl.FiniteElement("Quadrature", mesh.ufl_cell(), degree, quad_scheme="default")
+        return dolfinx.fem.FunctionSpace(mesh, el)
+    import basix.ufl
+    el = basix.ufl.quadrature_element(mesh.topology.cell_name(), value_shape=(), degree=degree)
+    return dolfinx.fem.functionspace(mesh, el)
+
+
+def quadrature_expression(expr, Q, degree: int):
+    """A compiled dolfinx Expression of `expr` at the points of quadrature space Q."""
+    if LEGACY:       # 0.5's quadrature element has no interpolation points: the rule's own
+        import basix
+        points, _ = basix.make_quadrature(basix.CellType.interval, degree)
+    else:
+        points = interpolation_points(Q)
+    return dolfinx.fem.Expression(expr, points)
+
+
+def set_at_quadrature_points(target, expression):
+    """target (a quadrature-space Function) <- a quadrature_expression on the local cells."""
+    Q = target.function_space
+    n = Q.mesh.topology.index_map(Q.mesh.topology.dim).size_local
+    cells = np.arange(n, dtype=np.int32)
+    values = expression.eval(cells) if LEGACY else expression.eval(Q.mesh, cells)
+    target.x.array[cell_dofs(Q)] = np.asarray(values).reshape(n, -1)
+    target.x.scatter_forward()
+
+
 def petsc_vec(u):
     """The PETSc vector behind a dolfinx Function."""
     return u.vector if LEGACY else u.x.petsc_vec

@@ -188,6 +188,8 @@ SCHEMA: dict[str, dict[str, Field]] = {
                              -1.0, 1.0),
         "value": _num("apex_displacement: final downward apex displacement / rise; "
                       "end_rotation: final end rotation, rad", 2.0, 0.0, 1e3),
+        "unload": Field(bool, False, "single beams: load to the target, then back to zero "
+                        "(residual states of a mechanism)"),
     },
     "solver": {
         "steps": _int("initial number of load steps over the program", 10, 1, 100000),
@@ -257,6 +259,18 @@ SCHEMA: dict[str, dict[str, Field]] = {
                                and 0 <= x <= MAX_SEED for x in v),
                        f"a list of 1 to 1000 distinct integers in [0, {MAX_SEED}]"),
     },
+    "mechanisms.plasticity": {
+        "enabled": Field(bool, False, "axial elastoplasticity of the fibers with linear "
+                         "isotropic hardening (return mapping at the Gauss points, committed at "
+                         "accepted states)"),
+        "yield_strain": _num("axial yield strain eps_y (yield force EA eps_y)", 0.02, 0.0, 10.0,
+                             open_lo=True),
+        "hardening": _num("H / EA: slope of the axial force against plastic strain (N = "
+                          "EA eps_y + H alpha on the yield surface; 0 = perfectly plastic)",
+                          0.1, 0.0, 100.0),
+        "tension_only": Field(bool, True, "yield in tension only (collagen fibrils slide under "
+                              "tension; compression stays elastic)"),
+    },
     "output": {
         "xdmf": Field(bool, True, "write u, theta, axial force per accepted step to XDMF"),
     },
@@ -283,7 +297,7 @@ def _check(key: str, field: Field, value: Any) -> Any:
 def resolve(raw: dict) -> dict:
     """Merge raw scene data over the defaults, validating every key."""
     scene = defaults()
-    for sec, table in raw.items():
+    for sec, table in _flatten(raw).items():
         if sec not in SCHEMA:
             raise SceneError(sec, "unknown section; allowed: " + ", ".join(SCHEMA))
         if not isinstance(table, dict):
@@ -295,6 +309,22 @@ def resolve(raw: dict) -> dict:
             scene[sec][key] = _check(full, SCHEMA[sec][key], value)
     _check_consistency(scene)
     return scene
+
+
+def _flatten(raw: dict) -> dict:
+    """Nested TOML tables of dotted sections ([mechanisms.plasticity] is {"mechanisms":
+    {"plasticity": ...}}) under their dotted names."""
+    out = {}
+    for sec, table in raw.items():
+        nested = sec not in SCHEMA and any(name.startswith(sec + ".") for name in SCHEMA)
+        if not nested:
+            out[sec] = table
+            continue
+        if not isinstance(table, dict):
+            raise SceneError(sec, "must be a table")
+        for sub, inner in table.items():
+            out[f"{sec}.{sub}"] = inner
+    return out
 
 
 def _check_consistency(s: dict) -> None:
@@ -334,6 +364,12 @@ def _check_consistency(s: dict) -> None:
         if inc["diameter"] <= 2 * net["min_segment"]:
             raise SceneError("inclusion.diameter", "must exceed twice network.min_segment",
                              inc["diameter"])
+    if load["unload"] and load["type"] not in ("tip_force", "compression"):
+        raise SceneError("load.unload", "is defined for the tip_force and compression loads")
+    if s["mechanisms.plasticity"]["enabled"] and s["solver"]["path"] == "dynamic":
+        raise SceneError("mechanisms.plasticity.enabled", "works on the static path only "
+                         "(solver.path = 'static'): the dynamic path does not carry internal "
+                         "variables yet")
     if g["type"] == "straight" and sup["start"] == "free" and sup["end"] == "free":
         raise SceneError("supports", "a straight beam free at both ends has no support")
 
@@ -393,12 +429,14 @@ def apply_overrides(raw: dict, overrides: list[str]) -> dict:
     for text in overrides:
         key, value = parse_override(text)
         parts = key.split(".")
-        if len(parts) != 2:
+        if len(parts) not in (2, 3) or (len(parts) == 3 and ".".join(parts[:2]) not in SCHEMA):
             raise SceneError(key, "an override key must be section.key")
-        raw.setdefault(parts[0], {})
-        if not isinstance(raw[parts[0]], dict):
-            raise SceneError(parts[0], "must be a table")
-        raw[parts[0]][parts[1]] = value
+        table = raw
+        for name in parts[:-1]:
+            table = table.setdefault(name, {})
+            if not isinstance(table, dict):
+                raise SceneError(name, "must be a table")
+        table[parts[-1]] = value
     return raw
 
 

@@ -44,6 +44,26 @@ def test_network_results(network_run):
     assert not undocumented(run["invocations"][0], "invocations[]")
 
 
+def test_plastic_states_and_beams(tmp_path):
+    s = scene.load(SCENES / "paper.toml", ["network.domain_size=8", "load.levels=[0.2]",
+                                           "output.xdmf=false",
+                                           "mechanisms.plasticity.enabled=true",
+                                           "mechanisms.plasticity.yield_strain=0.002"])
+    (tmp_path / "net").mkdir()
+    doc = network_program.run(s, tmp_path / "net", progress=lambda *a: None)
+    assert doc["effects"]["mechanisms"] == ["plasticity"]
+    for st in doc["states"]:
+        assert not undocumented(st, "states[]")
+    from fenics_fiber.experiment import single_beam
+    b = scene.load(SCENES / "cantilever.toml", ["mechanisms.plasticity.enabled=true",
+                                                "load.unload=true", "output.xdmf=false"])
+    beam = single_beam.run(b, tmp_path)
+    assert not undocumented(beam["effects"], "results.json")
+    for st in beam["states"]:
+        assert not undocumented(st, "states[]")
+        assert not undocumented(st["plasticity"], "states[]")
+
+
 def test_network_results_document(network_run, tmp_path):
     import subprocess
     import sys

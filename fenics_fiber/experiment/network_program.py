@@ -52,7 +52,9 @@ class NetworkModel:
                               order=1)
         self.timing["mesh"] = time.perf_counter() - t0
         self.mesh = meshes.fibers
-        self.forms = beam.build(self.mesh, scene["material"], scene["model"])
+        self.forms = beam.build(self.mesh, scene["material"], scene["model"],
+                                scene["mechanisms.plasticity"])
+        self.plasticity = self.forms.plasticity
         V = self.forms.V
         self.c = np.asarray(self.net.center)
         vt = meshes.fiber_vertices
@@ -119,6 +121,9 @@ class NetworkModel:
                                          * self.forms.dx)
         self._force_form = compat.form(self.forms.axial_force * v0 * self.forms.dx)
         self._energy_form = compat.form(self.forms.energy_density * v0 * self.forms.dx)
+        self._plastic_forms = {k: compat.form(f) for k, f in
+                               self.plasticity.measures(self.forms.dx).items()} \
+            if self.plasticity is not None else {}
         self.seg_length = self.net.lengths()
         self.X = X
 
@@ -154,8 +159,26 @@ class NetworkModel:
         """What the metrics need of the current state (fenics_fiber.metrics.FiberState):
         the dof vector w (blocks of u_x, u_y, theta) and per segment xi_f, the length-averaged
         axial force N_f and the strain energy W_f."""
-        return {"w": self.forms.w.x.array.copy(), "xi": self.excess_lengths(),
-                "N": self.axial_forces(), "energy": self._per_segment(self._energy_form)}
+        state = {"w": self.forms.w.x.array.copy(), "xi": self.excess_lengths(),
+                 "N": self.axial_forces(), "energy": self._per_segment(self._energy_form)}
+        if self.plasticity is not None:       # the committed internal variables
+            state.update(self.plasticity.arrays())
+        return state
+
+    def start_from(self, arrays: dict) -> np.ndarray:
+        """Set the internal variables of a state file's arrays (none: the virgin matrix);
+        returns its w."""
+        if self.plasticity is not None:
+            self.plasticity.restore(arrays)
+        return arrays["w"]
+
+    def state_hash(self, arrays: dict) -> str:
+        """Content hash of a start state: its w, and its internal variables if any."""
+        if self.plasticity is None:
+            return content_hash(arrays["w"])
+        n = self.plasticity.ep_n.x.array.shape     # absent arrays: the virgin matrix
+        plastic = [arrays.get(k, np.zeros(n)) for k in self.plasticity.arrays()]
+        return content_hash(np.concatenate([arrays["w"], *plastic]))
 
     def save_fibers(self, path: Path) -> str:
         """The reference data the metrics need (fenics_fiber.metrics.FiberGeometry); returns
@@ -184,7 +207,9 @@ class NetworkModel:
                 "tension_fraction_2Lf": tension_fraction(N, self.seg_length, region, threshold),
                 "compression_fraction_2Lf": tension_fraction(-N, self.seg_length, region,
                                                              threshold),
-                "force_threshold": float(threshold)}
+                "force_threshold": float(threshold),
+                **({k: float(dolfinx.fem.assemble_scalar(f))
+                    for k, f in self._plastic_forms.items()})}
 
     def effects(self) -> dict:
         """The results document's `effects`: what was built for this scene."""
@@ -208,7 +233,8 @@ class NetworkModel:
                     f"{len(self.net.attachment)} ports)" if self.ports else ""),
                 "network": network_statistics(self.net),
                 "metrics": ["max_displacement", "excess_length_2Lf", "tension_fraction_2Lf",
-                            "compression_fraction_2Lf"]}
+                            "compression_fraction_2Lf"] + list(self._plastic_forms),
+                "mechanisms": ["plasticity"] if self.plasticity is not None else []}
 
 
 def perturbation_test(cont: Continuation, size: float = 1e-4, seed: int = 0) -> float:
@@ -303,11 +329,12 @@ class NetworkProgram:
             w[:] = current
         return xdmf
 
-    def branch(self, name: str, phase: str, level, start_w: np.ndarray, start: float,
+    def branch(self, name: str, phase: str, level, start_state: dict, start: float,
                marks: list) -> dict:
-        """Run (or resume, or reuse) one path from start through every mark; its record is
-        written at each mark and returned."""
-        start_hash = content_hash(start_w)
+        """Run (or resume, or reuse) one path from the state `start_state` (a state file's
+        arrays) at load `start` through every mark; its record is written at each mark and
+        returned."""
+        start_hash = self.model.state_hash(start_state)
         resume = self.store.resume(name, marks, start_hash)
         if resume is not None and resume.complete:
             self.progress(f"  {name}: finished earlier, reused")
@@ -316,7 +343,7 @@ class NetworkProgram:
                 return resume.record
             return self._record(name, phase, level, start_hash, "complete", None, resume.states,
                                 resume.marks_done, resume.solver, resume.wall_s)
-        states, done, solver, wall = self._begin(name, resume, start_w, start)
+        states, done, solver, wall = self._begin(name, resume, start_state, start)
         cont = self.cont
         xdmf = self._xdmf(name, states)
         self.recorder.start(name, phase, level, len(states), xdmf)
@@ -354,17 +381,18 @@ class NetworkProgram:
         self._report(rec)
         return rec
 
-    def _begin(self, name, resume, start_w, start) -> tuple[list, list, dict, float]:
+    def _begin(self, name, resume, start_state, start) -> tuple[list, list, dict, float]:
         """Start the continuation at the branch's start, or where a resumed branch stopped;
         returns the kept states, marks done, solver counts and wall time."""
         if resume is None:
             self.store.invocation["computed"].append(name)
-            self.cont.begin(start_w, start)
+            self.cont.begin(self.model.start_from(start_state), start)
             return [], [], Stats().to_dict(), 0.0
         last = resume.states[-1]
         self.progress(f"  {name}: resuming at eps_r = {last['eps_r']:.4f}")
         self.store.invocation["resumed"].append(name)
-        self.cont.begin(self.store.load_state(last)["w"], last["eps_r"], State.from_dict(last))
+        self.cont.begin(self.model.start_from(self.store.load_state(last)), last["eps_r"],
+                        State.from_dict(last))
         return resume.states, resume.marks_done, resume.solver, resume.wall_s
 
     def _report(self, rec: dict):
@@ -397,7 +425,7 @@ class NetworkProgram:
     def contract(self) -> dict:
         """Phase 1: the contraction from the reference through every level."""
         return self.branch("contraction", "contraction", None,
-                           np.zeros_like(self.cont.x.array), 0.0,
+                           {"w": np.zeros_like(self.cont.x.array)}, 0.0,
                            _marks(0.0, self.levels[-1], self.scene["load"]["record_every"],
                                   self.levels))
 
@@ -408,7 +436,7 @@ class NetworkProgram:
         if not at:
             return BranchRecord(name, "recovery", level, "not_started", error={
                 "message": f"contraction did not reach {level}"}).to_dict()
-        return self.branch(name, "recovery", level, self.store.load_state(at[-1])["w"], level,
+        return self.branch(name, "recovery", level, self.store.load_state(at[-1]), level,
                            _marks(level, 0.0, self.scene["load"]["record_every"]))
 
     def _document(self, records, summary, effects) -> dict:

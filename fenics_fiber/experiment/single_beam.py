@@ -34,12 +34,16 @@ class BeamModel:
         self.scene = scene
         self.layout = geometry.from_scene(scene["geometry"])
         self.mesh = compat.line_mesh(comm, self.layout.points, self.layout.cells)
-        self.forms = beam.build(self.mesh, scene["material"], scene["model"])
+        self.forms = beam.build(self.mesh, scene["material"], scene["model"],
+                                scene["mechanisms.plasticity"])
         self.V = self.forms.V
         self._vertex = self._vertex_lookup()
         self.bcs, self.prescribed = self._supports()
         self.f_ref, self.load_info = self._loads()
         self.effects = self._effects()
+        self._plastic_forms = {k: compat.form(f) for k, f in
+                               self.forms.plasticity.measures(self.forms.dx).items()} \
+            if self.forms.plasticity is not None else {}
 
     def _vertex_lookup(self) -> dict[str, int]:
         """Named layout node -> local mesh vertex (dolfinx reorders vertices)."""
@@ -116,14 +120,18 @@ class BeamModel:
             self.prescribed["end_theta"].value = lam * self.load_info["end_rotation"]
 
     def observables(self) -> dict:
-        """The scene observables of the current state (tip or apex)."""
+        """The scene observables of the current state (tip or apex; plastic measures)."""
         g = self.scene["geometry"]
+        out = {}
+        if self.forms.plasticity is not None:
+            out["plasticity"] = {k: float(dolfinx.fem.assemble_scalar(f))
+                                 for k, f in self._plastic_forms.items()}
         if g["type"] == "straight":
             L = g["length"]
-            return {"tip": {"u_x": self.value("end", "u_x") / L,
-                            "u_y": self.value("end", "u_y") / L,
-                            "theta": self.value("end", "theta")}}
-        return {"apex": {"deflection": -self.value("apex", "u_y") / g["rise"]}}
+            return out | {"tip": {"u_x": self.value("end", "u_x") / L,
+                                  "u_y": self.value("end", "u_y") / L,
+                                  "theta": self.value("end", "theta")}}
+        return out | {"apex": {"deflection": -self.value("apex", "u_y") / g["rise"]}}
 
     def _effects(self) -> dict:
         s = self.scene
@@ -144,6 +152,9 @@ class BeamModel:
             "inclusion": None,
             "network": None,
             "metrics": [],
+            "mechanisms": ["plasticity"] if s["mechanisms.plasticity"]["enabled"] else [],
+            "program": "load to the target and back to zero" if s["load"]["unload"]
+                       else "load to the target",
         }
 
 
@@ -171,6 +182,8 @@ def run(scene: dict, out: Path, comm=MPI.COMM_WORLD) -> dict:
     t0 = time.perf_counter()
     try:
         cont.run(1.0, 0.0)
+        if scene["load"]["unload"]:
+            cont.run(0.0)
     except ContinuationError as err:
         error = err.to_dict()
     timing["solve"] = time.perf_counter() - t0

@@ -5,7 +5,8 @@ With t0 the unit cell tangent (orientation-free), n0 = perp(t0), d/ds = grad(.) 
 a = t0 + du/ds and R(theta) the rotation:
   nonlinear (geometrically exact): eps = a.R t0 - 1, gamma = a.R n0,       kappa = theta'
   linearised:                      eps = u'.t0,      gamma = u'.n0 - theta, kappa = theta'
-Strain energy density 1/2 (EA eps^2 + GA gamma^2 + EI kappa^2) per unit reference length.
+Strain energy density 1/2 (EA eps^2 + GA gamma^2 + EI kappa^2) per unit reference length
+(the axial part elastoplastic with [mechanisms.plasticity], model/plasticity.py).
 All cell terms use ONE quadrature degree (2 = 2-point Gauss, free of shear/membrane locking
 with P2; mixing degrees triggers an FFCx 0.5 code-generation bug).
 """
@@ -17,6 +18,7 @@ import dolfinx.fem
 import ufl
 
 from fenics_fiber import compat
+from fenics_fiber.model.plasticity import AxialPlasticity
 
 
 @dataclass
@@ -31,6 +33,7 @@ class BeamForms:
     axial_force: object       # UFL expression EA*eps
     strains: tuple            # (eps, gamma, kappa) UFL expressions
     dx: object
+    plasticity: AxialPlasticity | None = None   # internal variables, when enabled
 
 
 def tangent(mesh):
@@ -65,16 +68,30 @@ def strains(w, mesh, kinematics: str):
     return ufl.dot(a, Rt0) - 1.0, ufl.dot(a, Rn0), kappa
 
 
-def build(mesh, material: dict, model: dict) -> BeamForms:
-    """The beam forms of a mesh for the scene's [material] and [model] tables."""
+def build(mesh, material: dict, model: dict, plasticity: dict | None = None) -> BeamForms:
+    """The beam forms of a mesh for the scene's [material] and [model] tables, and, when
+    `plasticity` (the [mechanisms.plasticity] table) is enabled, axial elastoplasticity: the
+    residual is then the derivative of the step's incremental potential (model/plasticity.py)
+    and the strain energy the stored energy."""
     V = compat.function_space(mesh, "Lagrange", model["degree"], (3,))
     w = dolfinx.fem.Function(V, name="w")
-    dx = ufl.Measure("dx", domain=mesh, metadata={"quadrature_degree": model["quadrature_degree"]})
+    degree = model["quadrature_degree"]
+    dx = ufl.Measure("dx", domain=mesh, metadata={"quadrature_degree": degree})
     EA, GA, EI = (dolfinx.fem.Constant(mesh, float(material[k])) for k in ("EA", "GA", "EI"))
     eps, gamma, kappa = strains(w, mesh, model["kinematics"])
-    density = 0.5 * (EA * eps**2 + GA * gamma**2 + EI * kappa**2)
-    energy = density * dx
+    plastic = None
+    if plasticity is not None and plasticity["enabled"]:
+        plastic = AxialPlasticity(mesh, EA, plasticity, degree)
+        plastic.bind(eps)
+        density = plastic.stored_density(eps, GA, gamma, EI, kappa)
+        potential = plastic.incremental_density(eps, GA, gamma, EI, kappa) * dx
+        axial_force = plastic.axial_force(eps)
+    else:      # the elastic forms exactly as before mechanisms existed (bitwise results)
+        density = 0.5 * (EA * eps**2 + GA * gamma**2 + EI * kappa**2)
+        potential = density * dx
+        axial_force = EA * eps
     v = ufl.TestFunction(V)
-    residual = ufl.derivative(energy, w, v)
+    residual = ufl.derivative(potential, w, v)
     jacobian = ufl.derivative(residual, w, ufl.TrialFunction(V))
-    return BeamForms(V, w, residual, jacobian, energy, density, EA * eps, (eps, gamma, kappa), dx)
+    return BeamForms(V, w, residual, jacobian, density * dx, density, axial_force,
+                     (eps, gamma, kappa), dx, plastic)

@@ -371,6 +371,7 @@ class Continuation:
         self.set_load(lam)
         self.problem.lam = lam
         self.states.append(self.certify(lam, 0, 0.0, "initial"))
+        self._commit()
         if self.on_accept is not None:
             self.on_accept(self.states[-1])
 
@@ -458,6 +459,11 @@ class Continuation:
                                       "residual": state.residual})
         return state
 
+    def _commit(self):
+        """Internal variables of the model (plasticity) <- the accepted state's."""
+        if self.forms.plasticity is not None:
+            self.forms.plasticity.commit()
+
     def _events_at(self, state, lam, x_conv) -> State:
         """The event hook between converged steps (fenics_fiber.solver.events)."""
         if self.event_hook is None:
@@ -471,6 +477,7 @@ class Continuation:
         self.states.append(state)
         self.stats.steps += 1
         self.lam = state.load
+        self._commit()
         if self.on_accept is not None:
             self.on_accept(state)
         return state.load
