@@ -67,11 +67,15 @@ class Study:
                               f"{s['dynamics']['time_step']}, ramp {s['dynamics']['ramp_time']},"
                               f" hold {s['dynamics']['hold_time']})"
                               if sol["path"] == "dynamic" else " continuation")
+        plastic = s.get("mechanisms.plasticity", {})
+        mechanisms = (f"; plasticity eps_y {plastic['yield_strain']:g}, H/EA "
+                      f"{plastic['hardening']:g}" + (", tension only" if plastic["tension_only"]
+                                                     else "")) if plastic.get("enabled") else ""
         return (f"fenics_fiber {v.get('fenics_fiber', '?')}, dolfinx {v.get('dolfinx', '?')}; "
                 f"{path}; LU {sol['lu']}, rtol {sol['rtol']:g}, displacement_tol "
                 f"{sol['displacement_tol']:g}; inclusion {s['inclusion']['model']}; "
-                f"{s['network']['elements_per_segment']} el/segment, EI {s['material']['EI']:g}; "
-                f"seeds {d['completed_seeds']}; flagged reported states: {flagged}")
+                f"{s['network']['elements_per_segment']} el/segment, EI {s['material']['EI']:g}"
+                f"{mechanisms}; seeds {d['completed_seeds']}; flagged reported states: {flagged}")
 
     def save(self, fig, name: str, written: list):
         """Write fig as DIR/figures/NAME.png and .pdf with the provenance footer; appends the

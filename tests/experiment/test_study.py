@@ -133,6 +133,10 @@ def test_figures_from_the_study_files(serial, tmp_path):
                  "contracted.dSdr_r.2.0", "recovered.rho.1.0", "contracted.psi1.profile"):
         assert st.get(top, path) is not None, path
     assert st.get(top, "recovered.no_such_metric.2.0") is None
+    # the footer names the mechanisms that made the numbers (none here; plasticity if on)
+    assert "plasticity" not in st.footer()
+    st.doc["scene"]["mechanisms.plasticity"].update(enabled=True, yield_strain=0.005)
+    assert "plasticity eps_y 0.005, H/EA 0.1, tension only" in st.footer()
 
 
 def test_a_failing_seed_is_reported_and_the_others_finish(tmp_path, monkeypatch):
