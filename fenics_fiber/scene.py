@@ -271,6 +271,13 @@ SCHEMA: dict[str, dict[str, Field]] = {
         "tension_only": Field(bool, True, "yield in tension only (collagen fibrils slide under "
                               "tension; compression stays elastic)"),
     },
+    "probe": {
+        "enabled": Field(bool, False, "networks: probe stiffness of the virgin matrix and of "
+                         "every recovered state (two extra solves at eps_r +- probe.strain each; "
+                         "rigid inclusion, static path)"),
+        "strain": _num("probe: the radial strain step d of the central differences", 0.01, 0.0,
+                       0.1, open_lo=True),
+    },
     "output": {
         "xdmf": Field(bool, True, "write u, theta, axial force per accepted step to XDMF"),
     },
@@ -364,6 +371,10 @@ def _check_consistency(s: dict) -> None:
         if inc["diameter"] <= 2 * net["min_segment"]:
             raise SceneError("inclusion.diameter", "must exceed twice network.min_segment",
                              inc["diameter"])
+    if s["probe"]["enabled"] and not (g["type"] == "network" and s["inclusion"]["model"] ==
+                                      "rigid" and s["solver"]["path"] == "static"):
+        raise SceneError("probe.enabled", "needs a network with the rigid inclusion on the "
+                         "static path")
     if load["unload"] and load["type"] not in ("tip_force", "compression"):
         raise SceneError("load.unload", "is defined for the tip_force and compression loads")
     if s["mechanisms.plasticity"]["enabled"] and s["solver"]["path"] == "dynamic":
@@ -429,8 +440,10 @@ def apply_overrides(raw: dict, overrides: list[str]) -> dict:
     for text in overrides:
         key, value = parse_override(text)
         parts = key.split(".")
-        if len(parts) not in (2, 3) or (len(parts) == 3 and ".".join(parts[:2]) not in SCHEMA):
+        if len(parts) not in (2, 3):
             raise SceneError(key, "an override key must be section.key")
+        if len(parts) == 3 and ".".join(parts[:2]) not in SCHEMA:
+            raise SceneError(".".join(parts[:2]), "unknown section; allowed: " + ", ".join(SCHEMA))
         table = raw
         for name in parts[:-1]:
             table = table.setdefault(name, {})

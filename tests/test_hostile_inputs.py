@@ -83,6 +83,16 @@ def test_empty_scene_is_refused(tmp_path):
     ("network.lab_size=1e9", "network.lab_size"),
     ("network.lab_size=nan", "network.lab_size"),
     (("dynamics.time_step=1e-6", "solver.path='dynamic'"), "dynamics.time_step"),
+    ("mechanisms.plasticity.enabled=3", "mechanisms.plasticity.enabled"),
+    ("mechanisms.plasticity.yield_strain=0", "mechanisms.plasticity.yield_strain"),
+    ("mechanisms.plasticity.hardening=-1", "mechanisms.plasticity.hardening"),
+    ("mechanisms.plasticity.hardening=nan", "mechanisms.plasticity.hardening"),
+    ("mechanisms.plasticity.bending=true", "mechanisms.plasticity.bending"),
+    ("mechanisms.fusion.enabled=true", "mechanisms.fusion"),
+    ("mechanisms=3", "mechanisms"),
+    ("load.unload=true", "load.unload"),
+    (("mechanisms.plasticity.enabled=true", "solver.path='dynamic'"),
+     "mechanisms.plasticity.enabled"),
 ])
 def test_values_out_of_range(tmp_path, override, key):
     sets = sum((["--set", o] for o in ([override] if isinstance(override, str)

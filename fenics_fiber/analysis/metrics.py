@@ -73,7 +73,8 @@ def areal_density(xi: np.ndarray, r: np.ndarray, edges: np.ndarray, areas: np.nd
 def region_mean(profile: np.ndarray, centres: np.ndarray, h: float) -> float:
     """Mean of a profile over the bins with r_j in [0.25 L_f, h] (dpsi_r, |dS/dr|_r)."""
     sel = (centres >= 0.25 - 1e-12) & (centres <= h + 1e-12)
-    return float(np.nanmean(profile[sel]))
+    values = profile[sel]
+    return float(np.nanmean(values)) if np.isfinite(values).any() else float("nan")
 
 
 def gradient_magnitude(S: np.ndarray, dr: float = DR, L_f: float = 1.0) -> np.ndarray:

@@ -22,6 +22,7 @@ from mpi4py import MPI
 from fenics_fiber import compat
 from fenics_fiber.analysis.metrics import REGIONS, force_threshold, segment_radius, tension_fraction
 from fenics_fiber.experiment.branch_store import MARK_TOL, BranchStore, content_hash
+from fenics_fiber.experiment.probe import probe
 from fenics_fiber.experiment.records import BranchRecord
 from fenics_fiber.io.files import save_arrays
 from fenics_fiber.io.xdmf import BeamXDMF
@@ -61,7 +62,7 @@ class NetworkModel:
         attached = vt.indices[vt.values == ATTACHMENT_TAG]
         self.attached_blocks = compat.locate_vertex_dofs(V, attached)
         X = V.tabulate_dof_coordinates()[:, :2]
-        self._attached_X = X[self.attached_blocks] - self.c
+        self.attached_offsets = X[self.attached_blocks] - self.c
         self.g = dolfinx.fem.Function(V)
         self.ports = None
         if inc["model"] == "rigid":
@@ -132,8 +133,8 @@ class NetworkModel:
         attachment dofs."""
         a = self.g.x.array
         b = self.attached_blocks
-        a[3 * b] = -eps * self._attached_X[:, 0]
-        a[3 * b + 1] = -eps * self._attached_X[:, 1]
+        a[3 * b] = -eps * self.attached_offsets[:, 0]
+        a[3 * b + 1] = -eps * self.attached_offsets[:, 1]
         a[3 * b + 2] = 0.0
 
     def _per_segment(self, form) -> np.ndarray:
@@ -420,7 +421,29 @@ class NetworkProgram:
         records = [contraction] + [self.recover(level, contraction) for level in self.levels
                                    if self.scene["load"]["recovery"]]
         summary = [_level_summary(r) for r in records if r["phase"] == "recovery"]
-        return self._document(records, summary, model.effects())
+        probes = self.probes(records) if self.scene["probe"]["enabled"] else None
+        doc = self._document(records, summary, model.effects())
+        return doc if probes is None else doc | {"probes": probes}
+
+    def probes(self, records: list) -> list[dict]:
+        """Probe stiffness (experiment/probe.py) of the virgin matrix and of every recovered
+        state; computed anew at every invocation (two solves each)."""
+        strain = self.scene["probe"]["strain"]
+        virgin = {"w": np.zeros_like(self.cont.x.array)}
+        out = [{"at": "virgin", "level": None,
+                **probe(self.model, self.cont, virgin, 0.0, strain)}]
+        for r in records:
+            if r["phase"] == "recovery" and r["status"] == "complete":
+                last = r["states"][-1]
+                out.append({"at": "recovered", "level": r["level"],
+                            **probe(self.model, self.cont, self.store.load_state(last),
+                                    last["eps_r"], strain)})
+        for p in out:
+            self.progress(f"  probe ({p['at']}{'' if p['level'] is None else ' ' + str(p['level'])}"
+                          f"): stiffness {p['stiffness']:.6g} (energy: "
+                          f"{p['stiffness_from_energy']:.6g}), "
+                          f"{'certified' if p['certified'] else 'NOT certified'}")
+        return out
 
     def contract(self) -> dict:
         """Phase 1: the contraction from the reference through every level."""

@@ -1,0 +1,58 @@
+"""Probe stiffness of recovered against virgin matrix, over a study's seeds (nothing re-solved).
+
+Usage: python studies/probe_table.py STUDY_DIR [STUDY_DIR ...] > table.md
+Needs studies run with probe.enabled = true. For each study and level: the mean and standard
+error over seeds of k_rec / k_virgin - 1 (the recovered matrix's change of probe stiffness) and
+of the recovered state's residual radial force F (EA L_f units), and how many probes were
+certified stable.
+"""
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from fenics_fiber.io.files import read_json
+from fenics_fiber.io.study_files import read_study
+
+
+def mean_sem(values) -> str:
+    v = np.asarray(values, float)
+    sem = v.std(ddof=1) / np.sqrt(len(v)) if len(v) > 1 else 0.0
+    return f"{v.mean():.3g} ± {sem:.2g}"
+
+
+def table(study_dir: Path) -> list[str]:
+    doc = read_study(study_dir)
+    seeds = doc["completed_seeds"]
+    per_level, virgin, certified = {}, [], 0
+    for seed in seeds:
+        probes = read_json(study_dir / f"seed_{seed}" / "results.json",
+                           "seed results").get("probes")
+        if not probes:
+            raise SystemExit(f"probe_table: {study_dir}/seed_{seed}: no probes (run the study "
+                             "with --set probe.enabled=true)")
+        k0 = probes[0]["stiffness"]
+        virgin.append(k0)
+        for p in probes:
+            certified += p["certified"] and p["stable"]
+            if p["at"] == "recovered":
+                per_level.setdefault(p["level"], []).append((p["stiffness"] / k0 - 1.0,
+                                                             p["force"]))
+    total = len(seeds) * (1 + len(per_level))
+    plastic = doc["scene"].get("mechanisms.plasticity", {})
+    label = (f"plasticity eps_y {plastic['yield_strain']:g}, H/EA {plastic['hardening']:g}"
+             if plastic.get("enabled") else "elastic")
+    rows = [f"### {study_dir.name}: {label}; seeds {seeds}; virgin k = {mean_sem(virgin)} "
+            f"(EA L_f units); probes certified stable: {certified} of {total}", "",
+            "| level | k_rec / k_virgin − 1 | residual force F_rec |", "|---|---|---|"]
+    for level in sorted(per_level):
+        dk, force = zip(*per_level[level])
+        rows.append(f"| {level:g} | {mean_sem(dk)} | {mean_sem(force)} |")
+    return rows + [""]
+
+
+if __name__ == "__main__":
+    if len(sys.argv) < 2:
+        raise SystemExit(__doc__)
+    for d in sys.argv[1:]:
+        print("\n".join(table(Path(d))))
