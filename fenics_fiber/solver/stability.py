@@ -76,10 +76,7 @@ class TangentFactor:
 
     def correction(self, r: PETSc.Vec) -> float:
         """max |K^-1 r| with the last factorisation: the Newton correction, i.e. the
-        estimated distance of the state to the equilibrium. Call it before lowest(), which
-        hands the factorisation to SLEPc."""
-        if self.A is None:
-            raise RuntimeError("correction() needs a factorisation not yet used by lowest()")
+        estimated distance of the state to the equilibrium."""
         d = r.duplicate()
         self.ksp.solve(r, d)
         value = d.norm(PETSc.NormType.INFINITY)
@@ -109,7 +106,12 @@ class TangentFactor:
         st = eps.getST()
         st.setType("sinvert")
         st.setShift(0.0)
-        st.setKSP(self.ksp)
+        # SLEPc's own solver applies our factors through a shell preconditioner: SLEPc resets
+        # its solver after each solve, and ours keeps its ordering and symbolic factorisation
+        inner = st.getKSP()
+        inner.setType("preonly")
+        inner.getPC().setType("python")
+        inner.getPC().setPythonContext(_FactorSolve(self.ksp))
         v0 = A.createVecRight()
         lo, hi = v0.getOwnershipRange()
         v0.array[:] = _hashed(np.arange(lo, hi))      # a fixed function of the global index
@@ -124,7 +126,6 @@ class TangentFactor:
             v.destroy()
         eps.destroy()
         v0.destroy()
-        self.A = None                 # SLEPc has reset the solver: factor() again first
         pairs.sort(key=lambda p: p[0])
         pairs = pairs[:k]
         vals = np.array([p[0] for p in pairs])
@@ -145,6 +146,16 @@ class TangentFactor:
     def destroy(self):
         """Free the factorisation."""
         self.ksp.destroy()
+
+
+class _FactorSolve:
+    """A petsc4py python preconditioner applying an existing factorisation (y = K^-1 x)."""
+
+    def __init__(self, ksp: PETSc.KSP):
+        self.ksp = ksp
+
+    def apply(self, pc, x, y):
+        self.ksp.solve(x, y)
 
 
 def _hashed(i: np.ndarray) -> np.ndarray:

@@ -77,8 +77,14 @@ def test_the_correction_is_the_solve_with_the_same_factorisation():
     tf.lowest(1)
     # inertia, correction and eigenpair: one numeric factorisation, none by the eigen solver
     assert PETSc.Log.Event("MatCholFctrNum").getPerfInfo()["count"] - factorisations == 1
-    with pytest.raises(RuntimeError, match="factorisation"):
-        tf.correction(r)                   # SLEPc has used the factorisation up
+    assert tf.correction(r) == pytest.approx(np.abs(d).max(), rel=1e-9)   # still usable
+    # the next state (same sparsity): a numeric factorisation only, the symbolic one is kept
+    symbolic = PETSc.Log.Event("MatCholFctrSym").getPerfInfo()["count"]
+    A.shift(1e-3)
+    tf.factor(A)
+    tf.lowest(1)
+    assert PETSc.Log.Event("MatCholFctrSym").getPerfInfo()["count"] == symbolic
+    assert PETSc.Log.Event("MatCholFctrNum").getPerfInfo()["count"] - factorisations == 2
 
 
 MPI_SCRIPT = """
