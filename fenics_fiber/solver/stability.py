@@ -155,6 +155,7 @@ class _FactorSolve:
         self.ksp = ksp
 
     def apply(self, pc, x, y):
+        """y = K^-1 x (petsc4py's python-preconditioner callback)."""
         self.ksp.solve(x, y)
 
 
