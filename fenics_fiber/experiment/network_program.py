@@ -27,6 +27,7 @@ from fenics_fiber.experiment.records import BranchRecord
 from fenics_fiber.io.files import save_arrays
 from fenics_fiber.io.xdmf import BeamXDMF
 from fenics_fiber.model import beam
+from fenics_fiber.model.plasticity import PLASTIC_MEASURES
 from fenics_fiber.network.cut import network_label, scene_network
 from fenics_fiber.network.files import save_network
 from fenics_fiber.network.mesh import ATTACHMENT_TAG, mesh_network
@@ -122,9 +123,6 @@ class NetworkModel:
                                          * self.forms.dx)
         self._force_form = compat.form(self.forms.axial_force * v0 * self.forms.dx)
         self._energy_form = compat.form(self.forms.energy_density * v0 * self.forms.dx)
-        self._plastic_forms = {k: compat.form(f) for k, f in
-                               self.plasticity.measures(self.forms.dx).items()} \
-            if self.plasticity is not None else {}
         self.seg_length = self.net.lengths()
         self.X = X
 
@@ -209,8 +207,7 @@ class NetworkModel:
                 "compression_fraction_2Lf": tension_fraction(-N, self.seg_length, region,
                                                              threshold),
                 "force_threshold": float(threshold),
-                **({k: float(dolfinx.fem.assemble_scalar(f))
-                    for k, f in self._plastic_forms.items()})}
+                **(self.plasticity.measures() if self.plasticity is not None else {})}
 
     def effects(self) -> dict:
         """The results document's `effects`: what was built for this scene."""
@@ -234,7 +231,8 @@ class NetworkModel:
                     f"{len(self.net.attachment)} ports)" if self.ports else ""),
                 "network": network_statistics(self.net),
                 "metrics": ["max_displacement", "excess_length_2Lf", "tension_fraction_2Lf",
-                            "compression_fraction_2Lf"] + list(self._plastic_forms),
+                            "compression_fraction_2Lf"] + list(PLASTIC_MEASURES
+                                                               if self.plasticity else ()),
                 "mechanisms": ["plasticity"] if self.plasticity is not None else []}
 
 

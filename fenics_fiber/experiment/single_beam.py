@@ -41,9 +41,6 @@ class BeamModel:
         self.bcs, self.prescribed = self._supports()
         self.f_ref, self.load_info = self._loads()
         self.effects = self._effects()
-        self._plastic_forms = {k: compat.form(f) for k, f in
-                               self.forms.plasticity.measures(self.forms.dx).items()} \
-            if self.forms.plasticity is not None else {}
 
     def _vertex_lookup(self) -> dict[str, int]:
         """Named layout node -> local mesh vertex (dolfinx reorders vertices)."""
@@ -124,8 +121,7 @@ class BeamModel:
         g = self.scene["geometry"]
         out = {}
         if self.forms.plasticity is not None:
-            out["plasticity"] = {k: float(dolfinx.fem.assemble_scalar(f))
-                                 for k, f in self._plastic_forms.items()}
+            out["plasticity"] = self.forms.plasticity.measures()
         if g["type"] == "straight":
             L = g["length"]
             return out | {"tip": {"u_x": self.value("end", "u_x") / L,

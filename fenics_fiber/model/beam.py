@@ -82,7 +82,7 @@ def build(mesh, material: dict, model: dict, plasticity: dict | None = None) -> 
     plastic = None
     if plasticity is not None and plasticity["enabled"]:
         plastic = AxialPlasticity(mesh, EA, plasticity, degree)
-        plastic.bind(eps)
+        plastic.bind(eps, dx)
         density = plastic.stored_density(eps, GA, gamma, EI, kappa)
         potential = plastic.incremental_density(eps, GA, gamma, EI, kappa) * dx
         axial_force = plastic.axial_force(eps)

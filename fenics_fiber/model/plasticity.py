@@ -23,6 +23,8 @@ import ufl
 
 from fenics_fiber import compat
 
+PLASTIC_MEASURES = ("plastic_elongation", "yielded_length", "dissipated_energy")
+
 
 class AxialPlasticity:
     """The internal variables of one mesh and the UFL terms they enter."""
@@ -39,6 +41,8 @@ class AxialPlasticity:
         self.H = EA * params["hardening"]
         self.tension_only = params["tension_only"]
         self._update = None
+        self._measures = None
+        self._work = (dolfinx.fem.Function(self.Q), dolfinx.fem.Function(self.Q))
 
     def return_map(self, eps):
         """(ep, a): the plastic strain and accumulated plastic strain at axial strain eps."""
@@ -67,21 +71,23 @@ class AxialPlasticity:
         """N = EA (eps - ep)."""
         return self.EA * (eps - self.return_map(eps)[0])
 
-    def bind(self, eps):
-        """Compile the update of the internal variables from the current state's strain."""
+    def bind(self, eps, dx):
+        """Compile the update of the internal variables from the current state's strain, and
+        the measures of the committed state over `dx`."""
         ep, a = self.return_map(eps)
         self._update = (compat.quadrature_expression(ep, self.Q, self.degree),
                         compat.quadrature_expression(a, self.Q, self.degree))
+        yielded = ufl.conditional(ufl.gt(self.a_n, 0.0), 1.0, 0.0)
+        self._measures = dict(zip(PLASTIC_MEASURES, (
+            compat.form(self.ep_n * dx), compat.form(yielded * dx),
+            compat.form(self.N_y * self.a_n * dx))))
 
     def commit(self):
         """ep_n, a_n <- their values at the current state (call at accepted states only)."""
-        ep_expr, a_expr = self._update
-        ep_new = dolfinx.fem.Function(self.Q)
-        a_new = dolfinx.fem.Function(self.Q)
-        compat.set_at_quadrature_points(ep_new, ep_expr)   # both from the same committed state
-        compat.set_at_quadrature_points(a_new, a_expr)
-        self.ep_n.x.array[:] = ep_new.x.array
-        self.a_n.x.array[:] = a_new.x.array
+        for target, expression in zip(self._work, self._update):
+            compat.set_at_quadrature_points(target, expression)   # both from the old state
+        self.ep_n.x.array[:] = self._work[0].x.array
+        self.a_n.x.array[:] = self._work[1].x.array
 
     def arrays(self) -> dict:
         """The committed internal variables, for a state file."""
@@ -101,10 +107,10 @@ class AxialPlasticity:
         """Back to the virgin state (no plastic strain)."""
         self.restore({})
 
-    def measures(self, dx) -> dict:
-        """UFL scalar forms: permanent elongation (integral of ep, L_f), yielded length and
-        dissipated energy (integral of N_y a)."""
-        yielded = ufl.conditional(ufl.gt(self.a_n, 0.0), 1.0, 0.0)
-        return {"plastic_elongation": self.ep_n * dx, "yielded_length": yielded * dx,
-                "dissipated_energy": self.N_y * self.a_n * dx}
+    def measures(self) -> dict:
+        """Of the committed state: the permanent elongation (integral of ep, L_f), the yielded
+        length (L_f) and the dissipated energy (integral of N_y a, EA L_f)."""
+        comm = self.Q.mesh.comm
+        return {name: float(comm.allreduce(dolfinx.fem.assemble_scalar(form)))
+                for name, form in self._measures.items()}
 

@@ -148,12 +148,13 @@ class Continuation:
         self.set_load(lam)
         p.lam = lam
         A = self.newton.A
-        p.J(self.x, A)
-        diag_mean = float(np.mean(np.abs(A.getDiagonal().array[self.free]))) if \
-            self.free.size else 1.0
-        if curvature is None:
+        if curvature is None:           # assembles the tangent into A as it goes
             vals = self._lowest_modes()[0]
             curvature = vals[0] if vals.size else 0.0
+        else:
+            p.J(self.x, A)
+        diag_mean = float(np.mean(np.abs(A.getDiagonal().array[self.free]))) if \
+            self.free.size else 1.0
         floor = max(2.0 * abs(curvature or 0.0), PROXIMAL_FLOOR * diag_mean)
         mu = max(self.opts["proximal_weight"] * diag_mean, floor)
         p.anchor = self.x.copy()
