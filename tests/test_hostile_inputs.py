@@ -93,6 +93,9 @@ def test_empty_scene_is_refused(tmp_path):
     ("load.unload=true", "load.unload"),
     (("mechanisms.plasticity.enabled=true", "solver.path='dynamic'"),
      "mechanisms.plasticity.enabled"),
+    ("probe.strain=0", "probe.strain"),
+    ("probe.strain=nan", "probe.strain"),
+    (("probe.enabled=true", "inclusion.model='compliant'"), "probe.enabled"),
 ])
 def test_values_out_of_range(tmp_path, override, key):
     sets = sum((["--set", o] for o in ([override] if isinstance(override, str)
