@@ -181,6 +181,7 @@ def study_command(scene_path: str, overrides: list[str], out: str,
     if comm.rank == 0:             # one rank checks, every rank stops on what it found
         try:
             out_dir = output_dir(out)
+            scene_mod.check_network_files(resolved, seeds)
             if metrics_only:
                 check_study_dir(out_dir, seeds)
             else:

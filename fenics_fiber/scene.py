@@ -108,7 +108,9 @@ SCHEMA: dict[str, dict[str, Field]] = {
         "file": Field(str, "", "a network.geom.json to use instead of generating one, exactly "
                       "as it says: with attachment nodes it is already cut and used as it is; "
                       "without, the inclusion rules are applied around its inclusion centre. "
-                      "Its domain_size is used; generator keys are ignored. Empty: generate"),
+                      "Its domain_size is used; generator keys are ignored. {seed} in the name "
+                      "stands for network.seed (a study of files: one per study seed). Empty: "
+                      "generate"),
         "seed": _int("random seed of the network (numpy Generator)", 1, 0, MAX_SEED),
         "generator": _choice("annealing: this project's generator (narrow length distribution); "
                              "lab: the Notbohm lab's algorithm from its description "
@@ -120,7 +122,8 @@ SCHEMA: dict[str, dict[str, Field]] = {
         "density": _num("realised node density, nodes per L_f^2", 2.0, 0.0, 20.0,
                         open_lo=True),
         "valency": Field(list, [0.76, 0.12, 0.08, 0.04],
-                         "probabilities of target valencies 3, 4, 5, ... (mean 3.4 by default)",
+                         "annealing generator: probabilities of target valencies 3, 4, 5, ... "
+                         "(mean 3.4 by default; the lab generator uses the lab's)",
                          lambda v: 1 <= len(v) <= 20 and all(
                              isinstance(x, (int, float)) and not isinstance(x, bool)
                              and 0 <= x <= 1 for x in v) and sum(v) > 0,
@@ -362,9 +365,7 @@ def _check_consistency(s: dict) -> None:
                          "network does", load["type"])
     if g["type"] == "network":
         net, inc = s["network"], s["inclusion"]
-        if net["file"] and not Path(net["file"]).is_file():
-            raise SceneError("network.file", "must name an existing network.geom.json",
-                             net["file"])
+        check_network_files(s, [net["seed"]])
         if inc["diameter"] >= 0.5 * net["domain_size"]:
             raise SceneError("inclusion.diameter", f"must be smaller than half the domain "
                              f"(network.domain_size = {net['domain_size']:g})", inc["diameter"])
@@ -400,10 +401,26 @@ def fingerprint(scene: dict) -> str:
     return hashlib.sha1(json.dumps(_run_settings(scene), sort_keys=True).encode()).hexdigest()
 
 
+def network_file(scene: dict) -> str:
+    """The scene's network file with {seed} replaced by network.seed ("" to generate)."""
+    p = scene["network"]
+    return p["file"].replace("{seed}", str(p["seed"]))
+
+
+def check_network_files(scene: dict, seeds: list) -> None:
+    """SceneError naming the first of the seeds whose network file does not exist."""
+    template = scene["network"]["file"]
+    for seed in seeds if template else []:
+        path = template.replace("{seed}", str(seed))
+        if not Path(path).is_file():
+            raise SceneError("network.file", "must name an existing network.geom.json" +
+                             (f" (for seed {seed})" if "{seed}" in template else ""), path)
+
+
 def run_identity(scene: dict) -> str:
     """The one definition of "the same run" (for `run` reuse and `study` skips): the
     fingerprint plus the content of the network file, if one is used."""
-    path = scene["network"]["file"] if scene["geometry"]["type"] == "network" else ""
+    path = network_file(scene) if scene["geometry"]["type"] == "network" else ""
     if not path:
         return fingerprint(scene)
     try:

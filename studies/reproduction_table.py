@@ -1,13 +1,16 @@
 """The numbers of docs/reproduction.md, from study directories (nothing is re-solved).
 
-Usage: python studies/reproduction_table.py STATIC_STUDY [DYNAMIC_STUDY] > table.md
-Each quantity is the mean +- standard error over the study's seeds; see docs/metrics.md.
+Usage: python studies/reproduction_table.py LABEL=STUDY_DIR [LABEL=STUDY_DIR ...] > table.md
+One table, a column per study (e.g. one per network generator on the same load path), a row
+per claim and quantity; a quantity a study does not have (other levels) is left blank. Each
+value is the mean +- standard error over the study's seeds; see docs/metrics.md.
 """
 import sys
 from pathlib import Path
 
 import numpy as np
 
+from fenics_fiber.io.files import read_json
 from fenics_fiber.io.results import lookup
 from fenics_fiber.io.study_files import read_study
 
@@ -18,7 +21,8 @@ def arr(x):
 
 class S:
     def __init__(self, d):
-        self.doc = read_study(Path(d))
+        self.dir = Path(d)
+        self.doc = read_study(self.dir)
         self.r = arr(self.doc["r"])
         self.levels = {round(lv["level"], 4): lv for lv in self.doc["levels"]}
 
@@ -31,24 +35,35 @@ class S:
     def profile(self, level, path):
         return arr(lookup(self.levels[round(level, 4)], path)["mean"])
 
+    def seed_metrics(self) -> list:
+        """Each completed seed's metrics.json, checked."""
+        return [read_json(self.dir / f"seed_{seed}" / "metrics.json", "metrics")
+                for seed in self.doc["completed_seeds"]]
+
     def path_at(self, level, eps, key="tension_fraction"):
         path = self.levels[round(level, 4)]["recovery_path"]
         p = min(path, key=lambda p: abs(p["eps_r"] - eps))
         return f"{p[key]['mean']:.2f} ± {p[key]['sem']:.2f} (eps_r {p['eps_r']:.2f})"
 
 
-def rows(s: S, tag: str):
+def _drop(r, psi1):
+    """1 - psi1 at the first bin beyond 2 L_f over its largest value."""
+    return 1 - psi1[np.searchsorted(r, 2.0)] / np.nanmax(psi1)
+
+
+def rows(s: S) -> list[str]:
+    """Markdown rows `| claim | quantity | value |` of one study."""
     lv = sorted(s.levels)
     top, mid = lv[-1], min(lv, key=lambda x: abs(x - 0.21))
-    out = [f"### {tag}: seeds {s.doc['completed_seeds']}, levels {lv}", ""]
-    out.append("| claim | quantity | ours |")
-    out.append("|---|---|---|")
-    drops = []
-    for e in lv:
-        p = s.profile(e, "contracted.psi1.profile")
-        drops.append(1 - p[np.searchsorted(s.r, 2.0)] / np.nanmax(p))
+    out = []
+    drops = [_drop(s.r, s.profile(e, "contracted.psi1.profile")) for e in lv]
     out.append(f"| psi1 falls > 85% beyond 2 L_f | 1 − psi1(2.25)/max psi1, min and max over "
                f"levels | {100 * min(drops):.0f}% … {100 * max(drops):.0f}% |")
+    meet = [min(_drop(s.r, arr(lv["contracted"]["psi1"]["profile"])) for lv in m["levels"])
+            for m in s.seed_metrics()]
+    out.append(f"| psi1 falls > 85% beyond 2 L_f | networks where it holds at every level; the "
+               f"smallest fall of each network | {sum(x > 0.85 for x in meet)} of {len(meet)}; "
+               f"{min(meet):.0%} … {max(meet):.0%} |")
     picks = sorted({lv[0], mid, top})
     for e in picks:
         out.append(f"| dpsi > 0, grows with eps_r | dpsi_r(2 L_f) after recovery from "
@@ -56,10 +71,10 @@ def rows(s: S, tag: str):
     ref = arr(s.doc["reference"]["dSdr"]["mean"])
     for e in (mid, top):
         g = s.profile(e, "contracted.dSdr")
-        out.append(f"| \\|dS/dr\\| peaks within 2 L_f, none beyond 4 | contracted {e:.0%} "
-                   f"(unloaded network): peak at r = {s.r[np.nanargmax(g)]:.2f} "
-                   f"({s.r[np.nanargmax(ref)]:.2f}), value {np.nanmax(g):.2f} "
-                   f"({np.nanmax(ref):.2f}); mean over r > 4 L_f | {np.nanmean(g[s.r > 4]):.3f} "
+        out.append(f"| \\|dS/dr\\| peaks within 2 L_f, none beyond 4 | contracted {e:.0%}: "
+                   f"peak position; peak value; mean over r > 4 L_f (the unloaded network's) | "
+                   f"{s.r[np.nanargmax(g)]:.2f} ({s.r[np.nanargmax(ref)]:.2f}); "
+                   f"{np.nanmax(g):.2f} ({np.nanmax(ref):.2f}); {np.nanmean(g[s.r > 4]):.3f} "
                    f"({np.nanmean(ref[s.r > 4]):.3f}) |")
     out.append(f"| tension 55% → 35% → 47% during recovery from 60% | L_eff/L_t (2 L_f) at "
                f"{top:.0%} / 21% / 0 | {s.path_at(top, top)} / {s.path_at(top, 0.21)} / "
@@ -89,10 +104,25 @@ def rows(s: S, tag: str):
 
 
 def main():
-    tags = ["static continuation (certified)", "implicit dynamics (Abaqus-like), end of hold"]
-    for d, tag in zip(sys.argv[1:], tags):
-        print("\n".join(rows(S(d), tag)))
-        print()
+    studies = [a.split("=", 1) for a in sys.argv[1:]]
+    if not studies or any(len(x) != 2 for x in studies):
+        sys.exit(__doc__.splitlines()[2])
+    columns, keys = [], []
+    for label, d in studies:
+        s = S(d)
+        print(f"- {label}: `{d}`, seeds {s.doc['completed_seeds']}, levels {sorted(s.levels)}")
+        column = {}
+        for line in rows(s):
+            claim, quantity, value = (c.strip() for c in line.strip("|").rsplit(" | ", 2))
+            column[(claim, quantity)] = value
+            if (claim, quantity) not in keys:
+                keys.append((claim, quantity))
+        columns.append(column)
+    print()
+    print("| claim | quantity | " + " | ".join(label for label, _ in studies) + " |")
+    print("|---" * (2 + len(studies)) + "|")
+    for key in keys:
+        print(f"| {key[0]} | {key[1]} | " + " | ".join(c.get(key, "") for c in columns) + " |")
 
 
 if __name__ == "__main__":

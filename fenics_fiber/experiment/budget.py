@@ -16,7 +16,7 @@ from pathlib import Path
 
 from fenics_fiber.network.files import load_network
 from fenics_fiber.network.graph import NetworkError
-from fenics_fiber.scene import SceneError
+from fenics_fiber.scene import SceneError, network_file
 
 BASE_MEMORY = 300 * 2**20
 MEMORY_PER_DOF = 20 * 2**10
@@ -40,7 +40,7 @@ def network_size(scene: dict) -> tuple[float, float]:
     p = scene["network"]
     if p["file"]:
         try:
-            net = load_network(p["file"])
+            net = load_network(network_file(scene))
         except NetworkError:
             return 0.0, 0.0          # the run names what is wrong with the file
         return float(len(net.nodes)), float(len(net.segments))

@@ -12,6 +12,7 @@ from fenics_fiber.network.files import load_network
 from fenics_fiber.network.generate import generate
 from fenics_fiber.network.graph import Network, NetworkError, compact_with_map
 from fenics_fiber.network.lab_generator import lab_network
+from fenics_fiber.scene import network_file
 
 
 def scene_network(scene: dict, warn=None) -> Network:
@@ -25,14 +26,15 @@ def scene_network(scene: dict, warn=None) -> Network:
     if not p["file"]:
         net = lab_network(p) if p["generator"] == "lab" else generate(p)
         return cut_inclusion(net, inc["diameter"], p["min_segment"])
-    net = load_network(p["file"])
+    path = network_file(scene)
+    net = load_network(path)
     if abs(2 * net.radius - inc["diameter"]) > 1e-9 * inc["diameter"]:
-        raise NetworkError("inclusion.diameter", f"{p['file']} has an inclusion of diameter "
+        raise NetworkError("inclusion.diameter", f"{path} has an inclusion of diameter "
                            f"{2 * net.radius:g} L_f, the scene {inc['diameter']:g}; make them "
                            "agree")
     short = np.flatnonzero(net.lengths() < p["min_segment"]) if len(net.segments) else []
     if len(short) and warn is not None:
-        warn(f"WARNING: {p['file']}: {len(short)} segment(s) shorter than network.min_segment "
+        warn(f"WARNING: {path}: {len(short)} segment(s) shorter than network.min_segment "
              f"= {p['min_segment']:g} L_f (first segments[{short[0]}], "
              f"{net.lengths()[short[0]]:.3g} L_f); they are kept and cost Newton iterations")
     if len(net.attachment):
@@ -44,7 +46,8 @@ def scene_network(scene: dict, warn=None) -> Network:
 def network_label(scene: dict) -> str:
     """How outputs name a scene's network: its seed, or its file."""
     p = scene["network"]
-    return f"network file {Path(p['file']).name}" if p["file"] else f"network seed {p['seed']}"
+    return (f"network file {Path(network_file(scene)).name}" if p["file"]
+            else f"network seed {p['seed']}")
 
 
 def cut_inclusion(net: Network, diameter: float, min_segment: float,

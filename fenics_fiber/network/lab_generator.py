@@ -4,28 +4,37 @@ description (README, "Networks"), vectorised where the result does not change in
 In the lab's units (a square of side `lab_size`, centred on the origin):
 1. N = round(rho lx ly) nodes; 2 (NBx + NBy) of them, NBx = round(N / 2 lx), placed uniformly
    on the four edges and fixed, the rest uniform in the square;
-2. target valencies 3, 4, 5, ... drawn from network.valency;
+2. target valencies 3, 4, 5, 6 drawn with probabilities 0.80, 0.10, 0.07, 0.03;
 3. linking: each node in turn, for each missing link, picks uniformly one of its `candidates`
-   nearest nodes (itself included), again while the pick is saturated (at most 2000 picks);
+   nearest other nodes, again while the pick is saturated (at most 2000 picks);
 4. length optimisation toward l_fiber: 5 rounds of 15 passes minimising sum (l - l_fiber)^2;
    round j has the step size linspace(1, 0.1, 5)[j], the swap fraction
-   linspace(0.3, 0.02, 5)[j] and the skip threshold 3 (median length - l_fiber)^2. A pass is,
-   with probability 1 - swap fraction, a move pass: every interior node takes a uniform random
-   step (each coordinate within +- step x (1 - moves accepted / moves possible in the round)),
-   kept if the energy of its fibers falls, or with probability 5% if it rises by less than
-   20%; otherwise a swap pass: every node whose fiber energy exceeds the skip threshold moves
-   the far end of its worst fiber to a node 0.5-2 l_fiber away that it is not linked to, when
-   that lowers the fiber's energy;
+   linspace(0.3, 0.02, 5)[j] and the skip threshold 3 (median length - l_fiber)^2. In a pass
+   each node, with probability 1 - swap fraction, moves: an interior node takes a uniform
+   random step (each coordinate within +- step x (1 - moves accepted / moves possible in the
+   round)), kept if the energy of its fibers falls, or with probability 5% if it rises by
+   less than 20%; otherwise it swaps: if the energy of its worst fiber exceeds the skip
+   threshold, that fiber's far end is exchanged with a node 0.5-2 l_fiber away that it is
+   not linked to, when that lowers the fiber's energy;
 5. branch optimisation: 4 passes moving each interior node halfway toward the straight line
    through its most opposite pair of neighbours;
 6. zero-length and repeated fibers dropped, scaled to mean segment length L_f and cropped to
    the domain (fenics_fiber.network.convert).
 
-Our reading where the description is silent: moves of one independent set of nodes (a graph
-colouring: no two share a fiber) are tried together, which gives each node the energy change
-it would have alone; "moves possible" counts the interior nodes times the passes of a round;
-a swap changes the fiber's end (both end nodes' degrees change); the straightening fraction
-is 1/2. The valency, the candidates and the domain come from the scene's [network] table.
+Our reading where the description is silent or ambiguous. Checked against the lab's output
+for seed 1001 (every node at or above its target valency, no self-loop, one repeated fiber in
+10,016): a node does not pick itself or a node it is already linked to, and after 2000
+saturated picks it links to the last one anyway. Chosen among 20 readings of step 4 by the
+statistics of 8 networks against the lab's ranges (docs/networks.md): the move-or-swap draw
+is made per node in each pass (per pass, the passes' random mix makes the length scale vary
+too much between seeds); the skip threshold applies to the node's worst fiber; the swap
+exchanges far ends with a random fiber (j, y) of j, (i, far), (j, y) -> (i, j), (far, y), so
+every degree is kept, when the worst fiber's energy falls. Moves of one independent set of
+nodes (a graph colouring: no two share a fiber) are tried together, which gives each node the
+energy change it would have alone; swaps come before moves in a pass; "moves possible" counts
+the interior nodes times the passes of a round; the straightening fraction is 1/2. The
+valencies are the lab's (VALENCY); the candidates, the lab's square and the domain come from
+the scene's [network] table.
 """
 from __future__ import annotations
 
@@ -38,6 +47,7 @@ from fenics_fiber.network.graph import Network
 
 RHO = 9.6                  # nodes per lab unit^2 (6 x 1.6)
 L_FIBER = 0.1              # the annealing target length, lab units
+VALENCY = (0.80, 0.10, 0.07, 0.03)   # probabilities of target valencies 3, 4, 5, 6
 MAX_PICKS = 2000
 ROUNDS, PASSES = 5, 15
 STEPS = np.linspace(1.0, 0.1, ROUNDS)
@@ -51,11 +61,8 @@ def lab_network(p: dict) -> Network:
     """An uncut network of the scene's [network] table by the lab's algorithm."""
     rng = np.random.default_rng(p["seed"])
     X, fixed = _place(rng, p["lab_size"])
-    valency = np.asarray(p["valency"], float)
-    targets = rng.choice(np.arange(3, 3 + len(valency)), size=len(X), p=valency / valency.sum())
+    targets = rng.choice(np.arange(3, 3 + len(VALENCY)), size=len(X), p=VALENCY)
     E = _link(X, targets, p["candidates"], rng)
-    E = E[E[:, 0] != E[:, 1]]
-    E = np.unique(np.sort(E, axis=1), axis=0)
     X, E = _optimise_lengths(X, E, fixed, rng)
     classes = [c[~fixed[c]] for c in colour_classes(len(X), E)]
     for _ in range(BRANCH_PASSES):
@@ -78,20 +85,26 @@ def _place(rng, size: float) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _link(X, targets, candidates, rng) -> np.ndarray:
-    """Each node in turn picks uniformly among its nearest until its valency is reached."""
-    k = min(candidates, len(X))
-    _, near = cKDTree(X).query(X, k=k)
+    """Each node in turn picks uniformly among its `candidates` nearest other nodes until its
+    valency is reached; a pick already linked to it, or saturated, is drawn again; after
+    MAX_PICKS draws without a free node the last pick is linked although saturated."""
+    k = min(candidates, len(X) - 1)
+    _, near = cKDTree(X).query(X, k=k + 1)
+    near = near[:, 1:]                         # the node itself comes first: not a candidate
     degree = np.zeros(len(X), dtype=np.int64)
-    links = []
+    links, linked = [], set()
     picks = _uniform_picks(rng, k)
     for i in range(len(X)):
         tries = 0
-        while degree[i] < targets[i] and tries < MAX_PICKS:
+        while degree[i] < targets[i]:
             tries += 1
-            j = near[i, next(picks)]
-            if degree[j] >= targets[j]:
+            j = int(near[i, next(picks)])
+            pair = (min(i, j), max(i, j))
+            if pair in linked or (degree[j] >= targets[j] and tries < MAX_PICKS):
                 continue
-            links.append((i, j))
+            tries = 0
+            links.append(pair)
+            linked.add(pair)
             degree[i] += 1
             degree[j] += 1
     return np.array(links, dtype=np.int64).reshape(-1, 2)
@@ -108,39 +121,56 @@ def _fiber_energy(X, E):
 
 
 def _optimise_lengths(X, E, fixed, rng):
-    """Rounds of move and swap passes (module doc, step 4)."""
+    """Rounds of passes in which each node either swaps or moves (module doc, step 4)."""
     X = X.copy()
-    moves = None
+    colour = np.zeros(len(X), dtype=np.int64)
+    for c, cls in enumerate(colour_classes(len(X), E)):
+        colour[cls] = c
     for r in range(ROUNDS):
         lengths = np.hypot(*(X[E[:, 0]] - X[E[:, 1]]).T)
         skip = 3.0 * (np.median(lengths) - L_FIBER) ** 2
         accepted, possible = 0, PASSES * int((~fixed).sum())
         for _ in range(PASSES):
-            if rng.random() < SWAP_FRACTIONS[r]:
-                E = _swap_pass(X, E, skip, rng)
-                moves = None                   # the topology changed
-            else:
-                if moves is None:
-                    moves = _move_sets(X, E, fixed)
-                accepted = _move_pass(X, moves, STEPS[r], accepted, possible, rng)
+            swapping = rng.random(len(X)) < SWAP_FRACTIONS[r]
+            E = _swap_pass(X, E, skip, swapping, rng)
+            colour = _recolour(colour, E)
+            accepted = _move_pass(X, _move_sets(E, fixed, colour), STEPS[r], accepted,
+                                  possible, ~swapping, rng)
     return X, E
 
 
-def _move_sets(X, E, fixed) -> list:
-    """Per independent set of interior nodes: the nodes, and for each of their fibers the
+def _recolour(colour, E) -> np.ndarray:
+    """A proper colouring of the graph E (no fiber joins two nodes of one colour) from one
+    that was proper before the last swaps: an end of each clashing fiber takes the smallest
+    colour none of its neighbours has."""
+    clash = E[colour[E[:, 0]] == colour[E[:, 1]]]
+    if not len(clash):
+        return colour
+    colour = colour.copy()
+    ptr, nbr = adjacency(len(colour), E)
+    for a, b in clash.tolist():
+        if colour[a] == colour[b]:
+            used = set(colour[nbr[ptr[b]:ptr[b + 1]]].tolist())
+            colour[b] = next(c for c in range(len(used) + 1) if c not in used)
+    return colour
+
+
+def _move_sets(E, fixed, colour) -> list:
+    """Per colour (an independent set), its interior nodes, and for each of their fibers the
     owning node's position in the set and the node at the other end."""
-    ptr, nbr = adjacency(len(X), E)
+    ptr, nbr = adjacency(len(colour), E)
     sets = []
-    for cls in colour_classes(len(X), E):
-        cls = cls[~fixed[cls]]
+    for c in range(colour.max() + 1):
+        cls = np.flatnonzero((colour == c) & ~fixed)
         if len(cls):
             owner = np.repeat(np.arange(len(cls)), ptr[cls + 1] - ptr[cls])
             sets.append((cls, owner, np.concatenate([nbr[ptr[a]:ptr[a + 1]] for a in cls])))
     return sets
 
 
-def _move_pass(X, moves, step, accepted, possible, rng) -> int:
-    """One move pass over the interior nodes, set by set; returns the accepted count."""
+def _move_pass(X, moves, step, accepted, possible, moving, rng) -> int:
+    """One move pass over the interior nodes where `moving`, set by set; returns the
+    accepted count."""
     for cls, owner, idx in moves:
         size = step * max(1.0 - accepted / possible, 0.0)
         trial = X[cls] + rng.uniform(-size, size, size=(len(cls), 2))
@@ -150,20 +180,22 @@ def _move_pass(X, moves, step, accepted, possible, rng) -> int:
             return np.bincount(owner, weights=(np.hypot(d[:, 0], d[:, 1]) - L_FIBER) ** 2,
                                minlength=len(cls))
         old, new = energy(X[cls]), energy(trial)
-        ok = (new < old) | ((rng.random(len(cls)) < UPHILL_PROBABILITY)
-                            & (new < (1 + UPHILL_LIMIT) * old))
+        ok = moving[cls] & ((new < old) | ((rng.random(len(cls)) < UPHILL_PROBABILITY)
+                                           & (new < (1 + UPHILL_LIMIT) * old)))
         X[cls[ok]] = trial[ok]
         accepted += int(ok.sum())
     return accepted
 
 
-def _swap_pass(X, E, skip, rng) -> np.ndarray:
-    """Nodes over the skip threshold exchange the far end of their worst fiber with a node j
-    0.5-2 l_fiber away: (i, far) and (j, y) become (i, j) and (far, y), y the far end of j's
-    worst fiber, when that lowers the two fibers' energy (degrees are kept)."""
+def _swap_pass(X, E, skip, swapping, rng) -> np.ndarray:
+    """Each node where `swapping` whose worst fiber's energy exceeds the skip threshold
+    exchanges that fiber's far end with a node j 0.5-2 l_fiber away that it is not linked to:
+    (i, far) and (j, y) become (i, j) and (far, y), y the far end of a random fiber of j, when
+    that lowers the energy of i's worst fiber (degrees are kept)."""
     E = E.copy()
     energy = _fiber_energy(X, E)
-    node_energy = np.bincount(E.ravel(), weights=np.repeat(energy, 2), minlength=len(X))
+    worst = np.zeros(len(X))
+    np.maximum.at(worst, E.ravel(), np.repeat(energy, 2))
     tree = cKDTree(X)
     linked = {(min(a, b), max(a, b)) for a, b in E.tolist()}
     incident = [[] for _ in range(len(X))]
@@ -177,9 +209,7 @@ def _swap_pass(X, E, skip, rng) -> np.ndarray:
 
     def cost(a, b):
         return (np.hypot(*(X[a] - X[b])) - L_FIBER) ** 2
-    for i in np.flatnonzero(node_energy > skip):
-        if not incident[i]:
-            continue
+    for i in np.flatnonzero(swapping & (worst > skip)):
         k = max(incident[i], key=lambda f: energy[f])
         far = other(k, i)
         near = [j for j in tree.query_ball_point(X[i], hi) if j not in (i, far)
@@ -188,12 +218,10 @@ def _swap_pass(X, E, skip, rng) -> np.ndarray:
         if not near:
             continue
         j = near[rng.integers(len(near))]
-        q = max(incident[j], key=lambda f: energy[f])
+        q = incident[j][rng.integers(len(incident[j]))]
         y = other(q, j)
-        if y in (i, far) or (min(far, y), max(far, y)) in linked:
-            continue
-        e1, e2 = cost(i, j), cost(far, y)
-        if e1 + e2 >= energy[k] + energy[q]:
+        e1 = cost(i, j)
+        if y in (i, far) or (min(far, y), max(far, y)) in linked or e1 >= energy[k]:
             continue
         linked -= {(min(i, far), max(i, far)), (min(j, y), max(j, y))}
         linked |= {(min(i, j), max(i, j)), (min(far, y), max(far, y))}
@@ -202,5 +230,5 @@ def _swap_pass(X, E, skip, rng) -> np.ndarray:
         incident[j].append(k)
         incident[far].append(q)
         E[k], E[q] = (i, j), (far, y)
-        energy[k], energy[q] = e1, e2
+        energy[k], energy[q] = e1, cost(far, y)
     return E

@@ -9,7 +9,7 @@ import pytest
 from conftest import ROOT, SCENES
 
 from fenics_fiber import scene
-from fenics_fiber.network.cut import scene_network
+from fenics_fiber.network.cut import network_label, scene_network
 from fenics_fiber.network.graph import NetworkError
 
 DATA = ROOT / "tests" / "data" / "lab-networks"
@@ -51,8 +51,26 @@ def test_a_cut_file_keeps_its_attachment_nodes():
 
 
 def test_an_uncut_file_is_cut_by_the_inclusion_rules():
-    net = scene_network(scene_with(DATA / "lab_1001.geom.json"))
+    net = scene_network(scene_with(ROOT / "data" / "lab-networks" / "lab_1001.geom.json"))
     assert len(net.attachment) > 0 and "cut_segments" in net.report
+
+
+def test_seed_in_the_file_name_picks_the_seed_file():
+    template = ROOT / "data" / "lab-networks" / "lab_{seed}.geom.json"
+    s = scene_with(template, "network.seed=1004")
+    net = scene_network(s)
+    doc = json.loads(template.with_name("lab_1004.geom.json").read_text())
+    assert np.array_equal(net.nodes[:3], np.array(doc["nodes"][:3]))
+    assert network_label(s) == "network file lab_1004.geom.json"
+
+
+def test_a_study_of_files_names_the_first_seed_without_one(tmp_path):
+    p = cli("study", SCENES / "paper-lab.toml", "--set", "study.seeds=[1001, 1003]",
+            "--out", tmp_path / "s")
+    assert p.returncode == 2
+    line, = p.stderr.strip().splitlines()
+    assert "network.file" in line and "(for seed 1003)" in line and "lab_1003" in line, line
+    assert "Traceback" not in p.stderr and not (tmp_path / "s" / "seed_1001").exists()
 
 
 def test_an_inclusion_that_conflicts_with_the_scene(tmp_path):

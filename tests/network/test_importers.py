@@ -14,7 +14,8 @@ DATA = ROOT / "tests" / "data" / "lab-networks"
 
 
 def reference(name):
-    return json.loads((DATA / f"{name}.geom.json").read_text())
+    folder = DATA if name.startswith("labinp") else ROOT / "data" / "lab-networks"
+    return json.loads((folder / f"{name}.geom.json").read_text())
 
 
 def test_mat_converts_to_the_reference_network():

@@ -1,5 +1,5 @@
 """The lab generator's building blocks and invariants (its statistics against the lab's own
-networks are measured by benchmarks/lab_generator.py, not asserted: they do not match yet)."""
+networks are measured by benchmarks/lab_generator.py, not asserted: they do not all match)."""
 import numpy as np
 from conftest import SCENES
 
@@ -22,23 +22,31 @@ def test_placement_counts_and_fixed_edge_nodes():
     assert np.all(np.abs(X[~fixed]) <= 12.5)
 
 
-def test_linking_reaches_the_valencies_of_unsaturated_picks():
+def test_linking_reaches_every_valency_without_loops_or_repeats():
     rng = np.random.default_rng(1)
     X, _ = lab._place(rng, 10.0)
-    targets = rng.choice([3, 4, 5, 6], size=len(X), p=[0.8, 0.1, 0.07, 0.03])
+    targets = rng.choice([3, 4, 5, 6], size=len(X), p=lab.VALENCY)
     E = lab._link(X, targets, 200, rng)
-    loops = E[:, 0] == E[:, 1]                 # a node may pick itself (dropped afterwards)
-    degree = np.bincount(E[~loops].ravel(), minlength=len(X))
-    assert np.all(degree <= targets)                       # nobody is linked past its valency
-    assert (degree == targets).mean() > 0.95
+    assert np.all(E[:, 0] != E[:, 1])
+    assert len(np.unique(np.sort(E, axis=1), axis=0)) == len(E)
+    degree = np.bincount(E.ravel(), minlength=len(X))
+    assert np.all(degree >= targets)                 # nobody stays below its valency
+    assert (degree == targets).mean() > 0.95         # past it only when all picks were full
+
+
+def test_a_node_whose_candidates_are_all_saturated_links_anyway():
+    X = np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0], [5.0, 5.0]])
+    targets = np.array([1, 1, 1, 1])
+    E = lab._link(X, targets, 1, np.random.default_rng(0))    # each sees its nearest only
+    degree = np.bincount(E.ravel(), minlength=4)
+    assert np.all(degree >= 1) and degree.max() == 2
 
 
 def test_swaps_and_moves_keep_every_degree():
     rng = np.random.default_rng(2)
     X, fixed = lab._place(rng, 8.0)
-    targets = rng.choice([3, 4, 5, 6], size=len(X), p=[0.8, 0.1, 0.07, 0.03])
+    targets = rng.choice([3, 4, 5, 6], size=len(X), p=lab.VALENCY)
     E = lab._link(X, targets, 200, rng)
-    E = np.unique(np.sort(E[E[:, 0] != E[:, 1]], axis=1), axis=0)
     before = np.bincount(E.ravel(), minlength=len(X))
     X0 = X.copy()
     X1, E1 = lab._optimise_lengths(X, E, fixed, rng)
@@ -54,3 +62,13 @@ def test_a_lab_network_is_seeded_and_scaled_to_mean_length_one():
     assert a.report["generator"] == "lab"
     c = scene_network(small(seed=1002))
     assert not np.array_equal(a.nodes[:10], c.nodes[:10])
+
+
+def test_recolouring_after_swaps_is_a_proper_colouring():
+    rng = np.random.default_rng(3)
+    X, _ = lab._place(rng, 6.0)
+    E = lab._link(X, rng.choice([3, 4, 5, 6], size=len(X), p=lab.VALENCY), 200, rng)
+    colour = np.zeros(len(X), dtype=np.int64)                 # improper: one colour
+    fixed = lab._recolour(colour, E)
+    assert np.all(fixed[E[:, 0]] != fixed[E[:, 1]])
+    assert np.array_equal(lab._recolour(fixed, E), fixed)     # a proper one is kept
