@@ -112,10 +112,10 @@ SCHEMA: dict[str, dict[str, Field]] = {
                       "stands for network.seed (a study of files: one per study seed). Empty: "
                       "generate"),
         "seed": _int("random seed of the network (numpy Generator)", 1, 0, MAX_SEED),
-        "generator": _choice("annealing: this project's generator (narrow length distribution); "
-                             "lab: the Notbohm lab's algorithm from its description "
-                             "(experimental: its statistics do not yet match the lab's, see "
-                             "README)", "annealing", ("annealing", "lab")),
+        "generator": _choice("annealing: this project's generator (narrow length distribution, "
+                             "many 3-cycles); lab: the Notbohm lab's algorithm from its "
+                             "description (statistics near the lab's networks: "
+                             "docs/networks.md)", "annealing", ("annealing", "lab")),
         "lab_size": _num("lab generator: side of its square in the lab's units (the lab: 25, "
                          "which becomes ~50-100 L_f before the crop)", 25.0, 5.0, 100.0),
         "domain_size": _num("side of the square domain, L_f", 23.0, 4.0, 400.0),
@@ -183,6 +183,12 @@ SCHEMA: dict[str, dict[str, Field]] = {
         "record_every": _num("contraction: a state is recorded at least every this much eps_r",
                              0.02, 1e-4, 1.0),
         "recovery": Field(bool, True, "contraction: recover to eps_r = 0 from every level"),
+        "program": _choice("contraction: contraction_recovery (contract through every level, "
+                           "recover from each) or cycles (then, per level, contract again from "
+                           "the recovered state to the level and recover, until load.cycles "
+                           "cycles)", "contraction_recovery", ("contraction_recovery", "cycles")),
+        "cycles": _int("contraction, program cycles: contraction-recovery cycles per level (the "
+                       "first is the contraction_recovery program's)", 2, 1, 100),
         "alpha": _num("tip_force: |P| L^2/EI", 1.0, 0.0, 1e4),
         "direction": _vector2("tip_force: direction of the dead tip force", [0.0, -1.0]),
         "ratio": _num("compression: P/P_cr, P_cr the exact critical load of this model", 1.5,
@@ -378,6 +384,10 @@ def _check_consistency(s: dict) -> None:
                          "static path")
     if load["unload"] and load["type"] not in ("tip_force", "compression"):
         raise SceneError("load.unload", "is defined for the tip_force and compression loads")
+    if load["program"] == "cycles" and g["type"] == "network" and not (
+            load["recovery"] and s["solver"]["path"] == "static"):
+        raise SceneError("load.program", "cycles need load.recovery = true and "
+                         "solver.path = 'static'", load["program"])
     if s["mechanisms.plasticity"]["enabled"] and s["solver"]["path"] == "dynamic":
         raise SceneError("mechanisms.plasticity.enabled", "works on the static path only "
                          "(solver.path = 'static'): the dynamic path does not carry internal "

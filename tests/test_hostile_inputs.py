@@ -96,6 +96,10 @@ def test_empty_scene_is_refused(tmp_path):
     ("probe.strain=0", "probe.strain"),
     ("probe.strain=nan", "probe.strain"),
     (("probe.enabled=true", "inclusion.model='compliant'"), "probe.enabled"),
+    ("load.program=spiral", "load.program"),
+    ("load.cycles=0", "load.cycles"),
+    (("load.program=cycles", "load.recovery=false"), "load.program"),
+    (("load.program=cycles", "solver.path='dynamic'"), "load.program"),
 ])
 def test_values_out_of_range(tmp_path, override, key):
     sets = sum((["--set", o] for o in ([override] if isinstance(override, str)

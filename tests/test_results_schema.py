@@ -90,3 +90,18 @@ def test_beam_results(run_scene):
     assert not undocumented(r["states"][-1], "states[]")
     assert not undocumented(r["timing"], "results.json")
     assert not undocumented(r["solver"]["timing"], "results.json")
+
+
+def test_cycles_results(tmp_path):
+    from fenics_fiber.io.files import read_json
+    s = scene.load(SCENES / "paper.toml", ["network.domain_size=8", "load.levels=[0.2]",
+                                           "output.xdmf=false", "load.program=cycles",
+                                           "load.cycles=2", "probe.enabled=true"])
+    doc = network_program.run(s, tmp_path, progress=lambda *a: None)
+    later = [st for st in doc["states"] if "cycle" in st]
+    assert later and all(not undocumented(st, "states[]") for st in later)
+    assert [r.get("cycle") for r in doc["recoveries"]] == [None, 2]
+    assert not undocumented(doc["recoveries"][1], "recoveries[] (static)")
+    assert not undocumented(doc["probes"][-1], "results.json")
+    branch = read_json(tmp_path / "branches" / "cycle2_recovery_0.2000.json")
+    assert not undocumented(branch, "branch record")

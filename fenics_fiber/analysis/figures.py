@@ -19,6 +19,7 @@ import numpy as np  # noqa: E402
 from matplotlib.collections import LineCollection  # noqa: E402
 
 from fenics_fiber.analysis import metrics as m  # noqa: E402
+from fenics_fiber.analysis.run_metrics import cycle_states  # noqa: E402
 from fenics_fiber.io.files import DamagedFile, load_arrays, read_json, verify  # noqa: E402
 from fenics_fiber.io.results import lookup  # noqa: E402
 from fenics_fiber.io.study_files import read_study  # noqa: E402
@@ -218,6 +219,7 @@ def _maps(st: Study, written):
     """The fiber maps of the lowest seed: tension, zones, recovery defects."""
     seeds = st.doc["completed_seeds"]
     states, geo, load = _seed_files(st)
+    states = cycle_states(states)
     top = max(st.eps)
     contracted = [s for s in states if s["phase"] == "contraction" and abs(s["eps_r"] - top)
                   < 1e-9]

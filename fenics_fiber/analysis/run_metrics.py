@@ -20,6 +20,12 @@ XI_FLOOR = 1e-9                # L_f: total defects below this are round-off (k 
 CHI_FLOOR = XI_FLOOR**2        # L_f^2: chi (a mean squared displacement) below is round-off
 
 
+def cycle_states(states: list, cycle: int = 1) -> list:
+    """The states of one cycle of a run (cycle 1: every state without a `cycle` key, i.e.
+    the whole contraction_recovery program)."""
+    return [s for s in states if s.get("cycle", 1) == cycle]
+
+
 class RunMetrics:
     """The metrics of one run directory from its verified results, fiber geometry and saved
     states."""
@@ -110,9 +116,11 @@ class RunMetrics:
 
     def evaluate(self) -> dict:
         """metrics.json's content: the reference, every level's contracted and recovered state,
-        the families' k and chi ratios."""
-        states = self.doc["states"]
-        levels = sorted(set(self.doc["scene"]["load"]["levels"]))
+        the families' k and chi ratios; for the cycles program, `cycles` holds the same
+        per-level metrics of cycles 2, 3, ... (against the same reference)."""
+        states = cycle_states(self.doc["states"])
+        load = self.doc["scene"]["load"]
+        levels = sorted(set(load["levels"]))
         reference = next(s for s in states if s["phase"] == "contraction")
         ref = self._state(reference)
         out = {"run": str(self.dir), "seed": self.doc["scene"]["network"]["seed"],
@@ -122,6 +130,10 @@ class RunMetrics:
         for level in levels:
             out["levels"].append(self._level(states, level, ref))
         self._families(out)
+        if load.get("program") == "cycles":
+            out["cycles"] = [{"cycle": k, "levels": [
+                self._level(cycle_states(self.doc["states"], k), level, ref)
+                for level in levels]} for k in range(2, load["cycles"] + 1)]
         return out
 
     def _level(self, states, level, ref) -> dict:

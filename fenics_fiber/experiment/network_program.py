@@ -266,17 +266,21 @@ class StateRecorder:
     def __init__(self, model: NetworkModel, store: BranchStore, step_progress):
         self.model, self.store, self.step_progress = model, store, step_progress
         self.name, self.phase, self.level, self.xdmf, self.index = None, None, None, None, 0
+        self.cycle = None
 
     def start(self, name: str, phase: str, level: float | None, first_index: int = 0,
-              xdmf: BeamXDMF | None = None):
-        """Begin recording branch `name` (its states numbered from first_index)."""
-        self.name, self.phase, self.level = name, phase, level
+              xdmf: BeamXDMF | None = None, cycle: int | None = None):
+        """Begin recording branch `name` (its states numbered from first_index; `cycle` is
+        set on the states of cycles 2, 3, ... of the cycles program)."""
+        self.name, self.phase, self.level, self.cycle = name, phase, level, cycle
         self.index, self.xdmf = first_index, xdmf
 
     def __call__(self, state):
         state.extra.update({"phase": self.phase, "eps_r": state.load, "level": self.level,
                             "flagged": not state.stable if state.stable is not None
                             else not state.certified})
+        if self.cycle is not None:
+            state.extra["cycle"] = self.cycle
         fibers = self.model.fiber_state()
         state.extra.update(self.model.observables(fibers))
         state.extra.update(self.store.save_state(self.name, self.index, fibers))
@@ -329,10 +333,10 @@ class NetworkProgram:
         return xdmf
 
     def branch(self, name: str, phase: str, level, start_state: dict, start: float,
-               marks: list) -> dict:
+               marks: list, cycle: int | None = None) -> dict:
         """Run (or resume, or reuse) one path from the state `start_state` (a state file's
         arrays) at load `start` through every mark; its record is written at each mark and
-        returned."""
+        returned. `cycle`: the cycle of a cycles program's branch (2, 3, ...)."""
         start_hash = self.model.state_hash(start_state)
         resume = self.store.resume(name, marks, start_hash)
         if resume is not None and resume.complete:
@@ -341,11 +345,11 @@ class NetworkProgram:
             if len(resume.marks_done) == len(resume.record["marks_done"]):
                 return resume.record
             return self._record(name, phase, level, start_hash, "complete", None, resume.states,
-                                resume.marks_done, resume.solver, resume.wall_s)
+                                resume.marks_done, resume.solver, resume.wall_s, cycle)
         states, done, solver, wall = self._begin(name, resume, start_state, start)
         cont = self.cont
         xdmf = self._xdmf(name, states)
-        self.recorder.start(name, phase, level, len(states), xdmf)
+        self.recorder.start(name, phase, level, len(states), xdmf, cycle)
         before, t0 = cont.stats.snapshot(), time.perf_counter()
         kept, states = len(states), list(states)
         skip = 1 if kept else 0             # a resumed path starts at its last kept state
@@ -364,7 +368,7 @@ class NetworkProgram:
                 done = done + [{"load": mark, "n_states": len(all_states), "solver": counts,
                                 "wall_s": elapsed}]
                 self.store.write(self._record(name, phase, level, start_hash, "partial", None,
-                                              all_states, done, counts, elapsed))
+                                              all_states, done, counts, elapsed, cycle))
         except ContinuationError as err:
             error = err.to_dict()
             self.progress(f"  {name}: STOPPED: {err}")
@@ -375,7 +379,7 @@ class NetworkProgram:
             extra["perturbation_return"] = perturbation_test(cont)
         all_states, counts, elapsed = so_far()
         rec = self._record(name, phase, level, start_hash, "failed" if error else "complete",
-                           error, all_states, done, counts, elapsed) | extra
+                           error, all_states, done, counts, elapsed, cycle) | extra
         self.store.write(rec)
         self._report(rec)
         return rec
@@ -403,9 +407,9 @@ class NetworkProgram:
 
     @staticmethod
     def _record(name, phase, level, start_hash, status, error, states, marks_done, solver,
-                wall) -> dict:
+                wall, cycle=None) -> dict:
         return BranchRecord(name, phase, level, status, states, error, start_hash, wall,
-                            solver, marks_done).to_dict()
+                            solver, marks_done, cycle=cycle).to_dict()
 
     def run(self) -> dict:
         """The whole program (static or dynamic path); returns the results document."""
@@ -418,6 +422,8 @@ class NetworkProgram:
         contraction = self.contract()
         records = [contraction] + [self.recover(level, contraction) for level in self.levels
                                    if self.scene["load"]["recovery"]]
+        if self.scene["load"]["program"] == "cycles":
+            records += self.cycles(records)
         summary = [_level_summary(r) for r in records if r["phase"] == "recovery"]
         probes = self.probes(records) if self.scene["probe"]["enabled"] else None
         doc = self._document(records, summary, model.effects())
@@ -434,6 +440,7 @@ class NetworkProgram:
             if r["phase"] == "recovery" and r["status"] == "complete":
                 last = r["states"][-1]
                 out.append({"at": "recovered", "level": r["level"],
+                            **({"cycle": r["cycle"]} if "cycle" in r else {}),
                             **probe(self.model, self.cont, self.store.load_state(last),
                                     last["eps_r"], strain)})
         for p in out:
@@ -460,6 +467,28 @@ class NetworkProgram:
         return self.branch(name, "recovery", level, self.store.load_state(at[-1]), level,
                            _marks(level, 0.0, self.scene["load"]["record_every"]))
 
+    def cycles(self, first: list) -> list:
+        """Cycles 2 .. load.cycles of each level: from the previous cycle's recovered state,
+        contract to the level and recover to eps_r = 0."""
+        out, every = [], self.scene["load"]["record_every"]
+        for level in self.levels:
+            prev = next(r for r in first if r["phase"] == "recovery" and r["level"] == level)
+            tag = f"{level:.{LEVEL_DECIMALS}f}"
+            for k in range(2, self.scene["load"]["cycles"] + 1):
+                if prev["status"] != "complete":
+                    break
+                up = self.branch(f"cycle{k}_contraction_{tag}", "contraction", level,
+                                 self.store.load_state(prev["states"][-1]), 0.0,
+                                 _marks(0.0, level, every), k)
+                out.append(up)
+                if up["status"] != "complete":
+                    break
+                prev = self.branch(f"cycle{k}_recovery_{tag}", "recovery", level,
+                                   self.store.load_state(up["states"][-1]), level,
+                                   _marks(level, 0.0, every), k)
+                out.append(prev)
+        return out
+
     def _document(self, records, summary, effects) -> dict:
         """The results document of the run from its branch records."""
         self.timing["total"] = time.perf_counter() - self.t_start
@@ -483,12 +512,14 @@ SUMMARY_KEYS = ("eps_r", "energy", "residual", "newton_correction", "displacemen
 def _level_summary(r: dict) -> dict:
     """The results document's `recoveries` entry of one static recovery record."""
     events = r.get("events", [])
-    return {"level": r["level"], "status": r["status"],
-            "final": {k: r["states"][-1][k] for k in SUMMARY_KEYS} if r["states"] else None,
-            "perturbation_return": r.get("perturbation_return"), "path": r.get("path"),
-            "snaps": sum(e["event"] == "snap" for e in events),
-            "path_jump_rejections": sum(e["event"] == "path_jump_rejected" for e in events),
-            "error": r.get("error")}
+    cycle = {"cycle": r["cycle"]} if "cycle" in r else {}
+    return cycle | {
+        "level": r["level"], "status": r["status"],
+        "final": {k: r["states"][-1][k] for k in SUMMARY_KEYS} if r["states"] else None,
+        "perturbation_return": r.get("perturbation_return"), "path": r.get("path"),
+        "snaps": sum(e["event"] == "snap" for e in events),
+        "path_jump_rejections": sum(e["event"] == "path_jump_rejected" for e in events),
+        "error": r.get("error")}
 
 
 def run(scene: dict, out: Path, comm=MPI.COMM_WORLD, progress=print,

@@ -17,6 +17,7 @@ STATUSES = ("partial", "complete", "failed", "not_started")
 class BranchRecord:
     """One branch's record (docs/results.md, "branch record")."""
     name: str                        # contraction | recovery_<level> | dynamic_<phase>_<level>
+    #                                  | cycle<k>_<phase>_<level>
     phase: str                       # contraction | recovery
     level: float | None              # the level a recovery starts from or a ramp goes to
     status: str                      # one of STATUSES
@@ -30,6 +31,7 @@ class BranchRecord:
     static_resolve: dict | None = None                # dynamic: the end state re-solved
     time: float | None = None        # dynamic: time at the end of the hold, s
     kinetic_energy: float | None = None               # dynamic: at the end of the hold
+    cycle: int | None = None         # program cycles: the cycle (2, 3, ...) of the branch
 
     def to_dict(self) -> dict:
         """The JSON record: every field that is set, plus the path's eigenvalue summary and

@@ -6,6 +6,7 @@ from conftest import SCENES
 from fenics_fiber import scene
 from fenics_fiber.network import lab_generator as lab
 from fenics_fiber.network.cut import scene_network
+from fenics_fiber.network.statistics import statistics
 
 
 def small(seed=1001, size=8.0):
@@ -72,3 +73,23 @@ def test_recolouring_after_swaps_is_a_proper_colouring():
     fixed = lab._recolour(colour, E)
     assert np.all(fixed[E[:, 0]] != fixed[E[:, 1]])
     assert np.array_equal(lab._recolour(fixed, E), fixed)     # a proper one is kept
+
+
+LAB_RANGES = {"length_std": (0.61, 0.78), "length_median": (0.81, 0.90),
+              "nodes_per_Lf2": (1.7, 3.4), "triangles_per_node": (0.038, 0.088)}
+
+
+def test_small_lab_networks_have_the_lab_networks_length_spread_and_few_triangles():
+    """The lab's ranges (8 of its networks, 23 L_f square) hold at a 12-unit square for the
+    statistics that do not depend on its size; the full comparison is the benchmark's."""
+    for seed in (1001, 1002, 1003):
+        s = scene.load(SCENES / "paper.toml", ["network.generator='lab'", "network.lab_size=12",
+                                               "network.domain_size=10", f"network.seed={seed}"])
+        net = scene_network(s)
+        st = statistics(net)
+        got = {"length_std": st["segment_length"]["std"],
+               "length_median": st["segment_length"]["median"],
+               "nodes_per_Lf2": st["n_nodes"] / net.domain_size ** 2,
+               "triangles_per_node": st["triangles_per_node"]}
+        for key, (lo, hi) in LAB_RANGES.items():
+            assert lo <= got[key] <= hi, (seed, key, got[key])
