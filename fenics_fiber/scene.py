@@ -184,11 +184,17 @@ SCHEMA: dict[str, dict[str, Field]] = {
                              0.02, 1e-4, 1.0),
         "recovery": Field(bool, True, "contraction: recover to eps_r = 0 from every level"),
         "program": _choice("contraction: contraction_recovery (contract through every level, "
-                           "recover from each) or cycles (then, per level, contract again from "
+                           "recover from each); cycles (then, per level, contract again from "
                            "the recovered state to the level and recover, until load.cycles "
-                           "cycles)", "contraction_recovery", ("contraction_recovery", "cycles")),
-        "cycles": _int("contraction, program cycles: contraction-recovery cycles per level (the "
-                       "first is the contraction_recovery program's)", 2, 1, 100),
+                           "cycles); train_sweep (load.cycles cycles to load.train_level, then "
+                           "each of load.levels in rising order contracted from the previous "
+                           "recovered state and recovered)", "contraction_recovery",
+                           ("contraction_recovery", "cycles", "train_sweep")),
+        "cycles": _int("contraction, programs cycles (cycles per level, the first the "
+                       "contraction_recovery program's) and train_sweep (training cycles)",
+                       2, 1, 100),
+        "train_level": _num("contraction, program train_sweep: the training level eps_r", 0.3,
+                            0.0, 0.95, open_lo=True),
         "alpha": _num("tip_force: |P| L^2/EI", 1.0, 0.0, 1e4),
         "direction": _vector2("tip_force: direction of the dead tip force", [0.0, -1.0]),
         "ratio": _num("compression: P/P_cr, P_cr the exact critical load of this model", 1.5,
@@ -384,9 +390,9 @@ def _check_consistency(s: dict) -> None:
                          "static path")
     if load["unload"] and load["type"] not in ("tip_force", "compression"):
         raise SceneError("load.unload", "is defined for the tip_force and compression loads")
-    if load["program"] == "cycles" and g["type"] == "network" and not (
+    if load["program"] != "contraction_recovery" and g["type"] == "network" and not (
             load["recovery"] and s["solver"]["path"] == "static"):
-        raise SceneError("load.program", "cycles need load.recovery = true and "
+        raise SceneError("load.program", f"{load['program']} needs load.recovery = true and "
                          "solver.path = 'static'", load["program"])
     if s["mechanisms.plasticity"]["enabled"] and s["solver"]["path"] == "dynamic":
         raise SceneError("mechanisms.plasticity.enabled", "works on the static path only "

@@ -105,3 +105,15 @@ def test_cycles_results(tmp_path):
     assert not undocumented(doc["probes"][-1], "results.json")
     branch = read_json(tmp_path / "branches" / "cycle2_recovery_0.2000.json")
     assert not undocumented(branch, "branch record")
+
+
+def test_train_sweep_results(tmp_path):
+    s = scene.load(SCENES / "paper.toml", ["network.domain_size=8", "load.levels=[0.1, 0.2]",
+                                           "output.xdmf=false", "load.program=train_sweep",
+                                           "load.train_level=0.1", "load.cycles=1"])
+    doc = network_program.run(s, tmp_path, progress=lambda *a: None)
+    assert {st.get("stage") for st in doc["states"]} == {"train", "sweep"}
+    for st in doc["states"]:
+        assert not undocumented(st, "states[]")
+    for r in doc["recoveries"]:
+        assert not undocumented(r, "recoveries[] (static)")

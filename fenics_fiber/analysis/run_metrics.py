@@ -20,10 +20,10 @@ XI_FLOOR = 1e-9                # L_f: total defects below this are round-off (k 
 CHI_FLOOR = XI_FLOOR**2        # L_f^2: chi (a mean squared displacement) below is round-off
 
 
-def cycle_states(states: list, cycle: int = 1) -> list:
-    """The states of one cycle of a run (cycle 1: every state without a `cycle` key, i.e.
-    the whole contraction_recovery program)."""
-    return [s for s in states if s.get("cycle", 1) == cycle]
+def cycle_states(states: list, cycle: int = 1, stage: str | None = None) -> list:
+    """The states of one cycle (and stage) of a load program: cycle 1 without a stage is the
+    whole contraction_recovery program; the train_sweep program's sweep is stage "sweep"."""
+    return [s for s in states if s.get("cycle", 1) == cycle and s.get("stage") == stage]
 
 
 class RunMetrics:
@@ -118,10 +118,11 @@ class RunMetrics:
         """metrics.json's content: the reference, every level's contracted and recovered state,
         the families' k and chi ratios; for the cycles program, `cycles` holds the same
         per-level metrics of cycles 2, 3, ... (against the same reference)."""
-        states = cycle_states(self.doc["states"])
         load = self.doc["scene"]["load"]
+        sweep = load.get("program") == "train_sweep"
+        states = cycle_states(self.doc["states"], 1, "sweep" if sweep else None)
         levels = sorted(set(load["levels"]))
-        reference = next(s for s in states if s["phase"] == "contraction")
+        reference = self.doc["states"][0]           # the virgin matrix, eps_r = 0
         ref = self._state(reference)
         out = {"run": str(self.dir), "seed": self.doc["scene"]["network"]["seed"],
                "regions": list(REGIONS), "r": self.r, "dr": m.DR,
@@ -130,6 +131,8 @@ class RunMetrics:
         for level in levels:
             out["levels"].append(self._level(states, level, ref))
         self._families(out)
+        if sweep:
+            out["readout"] = self._readout(levels, ref)
         if load.get("program") == "cycles":
             out["cycles"] = [{"cycle": k, "levels": [
                 self._level(cycle_states(self.doc["states"], k), level, ref)
@@ -167,6 +170,37 @@ class RunMetrics:
             "chi": {h: self.heterogeneity(u_perm, h) for h in REGIONS},
             "flagged": r_entry["flagged"]}
         return row
+
+    def _readout(self, levels, ref) -> dict:
+        """train_sweep: each training cycle's recovered state against the virgin matrix, and
+        each sweep level's recovered state against the trained one (the read-out)."""
+        states, n = self.doc["states"], self.doc["scene"]["load"]["cycles"]
+
+        def recovered(cycle, stage, level):
+            ends = [s for s in cycle_states(states, cycle, stage) if s["phase"] == "recovery"
+                    and s["level"] == level and abs(s["eps_r"]) < 1e-9]
+            return ends[-1] if ends else None
+        train_level = self.doc["scene"]["load"]["train_level"]
+        ends = [recovered(k, "train", train_level) for k in range(1, n + 1)]
+        out = {"training": [{"cycle": k + 1, "energy": e["energy"], "flagged": e["flagged"],
+                             "xi": self.defects(self._state(e).xi - ref.xi)["region_total"]}
+                            for k, e in enumerate(ends) if e is not None], "sweep": []}
+        if ends[-1] is None:
+            return out
+        trained = self._state(ends[-1])
+        u_trained = self._u_near(trained)
+        for level in levels:
+            e = recovered(1, "sweep", level)
+            if e is None:
+                break
+            st = self._state(e)
+            du = self._u_near(st) - u_trained
+            out["sweep"].append({
+                "level": level, "flagged": e["flagged"], "energy": e["energy"],
+                "xi": self.defects(st.xi - trained.xi)["region_total"],
+                "max_displacement": float(np.abs(du).max()),
+                "chi": {h: self.heterogeneity(du, h) for h in REGIONS}})
+        return out
 
     def _families(self, out):
         """k along the contracted and the recovered families, chi / chi at the lowest level."""

@@ -23,6 +23,7 @@ from fenics_fiber import compat
 from fenics_fiber.analysis.metrics import REGIONS, force_threshold, segment_radius, tension_fraction
 from fenics_fiber.experiment.branch_store import MARK_TOL, BranchStore, content_hash
 from fenics_fiber.experiment.probe import probe
+from fenics_fiber.experiment.programs import PROGRAM_TAGS, cycles, marks, train_sweep
 from fenics_fiber.experiment.records import BranchRecord
 from fenics_fiber.io.files import save_arrays
 from fenics_fiber.io.xdmf import BeamXDMF
@@ -249,15 +250,6 @@ def perturbation_test(cont: Continuation, size: float = 1e-4, seed: int = 0) -> 
     return moved
 
 
-def _marks(start: float, end: float, every: float, levels=()) -> list[float]:
-    """Load targets from start to end (either direction): every `every`, plus levels."""
-    n = max(int(np.ceil(abs(end - start) / every - 1e-9)), 1)
-    pts = set(np.round(np.linspace(start, end, n + 1)[1:], 12).tolist())
-    lo, hi = min(start, end), max(start, end)
-    pts |= {round(x, 12) for x in levels if lo < x <= hi}
-    return sorted(pts, reverse=end < start)
-
-
 class StateRecorder:
     """The on_accept callback of a network run: each accepted state gets its phase, level,
     flag and observables, its fiber state saved (DIR/states/BRANCH/<index>.npz), an XDMF step
@@ -266,21 +258,20 @@ class StateRecorder:
     def __init__(self, model: NetworkModel, store: BranchStore, step_progress):
         self.model, self.store, self.step_progress = model, store, step_progress
         self.name, self.phase, self.level, self.xdmf, self.index = None, None, None, None, 0
-        self.cycle = None
+        self.tags = {}
 
     def start(self, name: str, phase: str, level: float | None, first_index: int = 0,
-              xdmf: BeamXDMF | None = None, cycle: int | None = None):
-        """Begin recording branch `name` (its states numbered from first_index; `cycle` is
-        set on the states of cycles 2, 3, ... of the cycles program)."""
-        self.name, self.phase, self.level, self.cycle = name, phase, level, cycle
+              xdmf: BeamXDMF | None = None, tags: dict | None = None):
+        """Begin recording branch `name` (its states numbered from first_index; `tags`, the
+        `cycle` and `stage` of a load program's branch, are set on its states)."""
+        self.name, self.phase, self.level, self.tags = name, phase, level, tags or {}
         self.index, self.xdmf = first_index, xdmf
 
     def __call__(self, state):
         state.extra.update({"phase": self.phase, "eps_r": state.load, "level": self.level,
                             "flagged": not state.stable if state.stable is not None
                             else not state.certified})
-        if self.cycle is not None:
-            state.extra["cycle"] = self.cycle
+        state.extra.update(self.tags)
         fibers = self.model.fiber_state()
         state.extra.update(self.model.observables(fibers))
         state.extra.update(self.store.save_state(self.name, self.index, fibers))
@@ -333,10 +324,11 @@ class NetworkProgram:
         return xdmf
 
     def branch(self, name: str, phase: str, level, start_state: dict, start: float,
-               marks: list, cycle: int | None = None) -> dict:
+               marks: list, tags: dict | None = None) -> dict:
         """Run (or resume, or reuse) one path from the state `start_state` (a state file's
         arrays) at load `start` through every mark; its record is written at each mark and
-        returned. `cycle`: the cycle of a cycles program's branch (2, 3, ...)."""
+        returned. `tags`: the `cycle` and `stage` of a load program's branch."""
+        tags = tags or {}
         start_hash = self.model.state_hash(start_state)
         resume = self.store.resume(name, marks, start_hash)
         if resume is not None and resume.complete:
@@ -345,11 +337,11 @@ class NetworkProgram:
             if len(resume.marks_done) == len(resume.record["marks_done"]):
                 return resume.record
             return self._record(name, phase, level, start_hash, "complete", None, resume.states,
-                                resume.marks_done, resume.solver, resume.wall_s, cycle)
+                                resume.marks_done, resume.solver, resume.wall_s, tags)
         states, done, solver, wall = self._begin(name, resume, start_state, start)
         cont = self.cont
         xdmf = self._xdmf(name, states)
-        self.recorder.start(name, phase, level, len(states), xdmf, cycle)
+        self.recorder.start(name, phase, level, len(states), xdmf, tags)
         before, t0 = cont.stats.snapshot(), time.perf_counter()
         kept, states = len(states), list(states)
         skip = 1 if kept else 0             # a resumed path starts at its last kept state
@@ -368,7 +360,7 @@ class NetworkProgram:
                 done = done + [{"load": mark, "n_states": len(all_states), "solver": counts,
                                 "wall_s": elapsed}]
                 self.store.write(self._record(name, phase, level, start_hash, "partial", None,
-                                              all_states, done, counts, elapsed, cycle))
+                                              all_states, done, counts, elapsed, tags))
         except ContinuationError as err:
             error = err.to_dict()
             self.progress(f"  {name}: STOPPED: {err}")
@@ -379,7 +371,7 @@ class NetworkProgram:
             extra["perturbation_return"] = perturbation_test(cont)
         all_states, counts, elapsed = so_far()
         rec = self._record(name, phase, level, start_hash, "failed" if error else "complete",
-                           error, all_states, done, counts, elapsed, cycle) | extra
+                           error, all_states, done, counts, elapsed, tags) | extra
         self.store.write(rec)
         self._report(rec)
         return rec
@@ -407,9 +399,9 @@ class NetworkProgram:
 
     @staticmethod
     def _record(name, phase, level, start_hash, status, error, states, marks_done, solver,
-                wall, cycle=None) -> dict:
+                wall, tags=None) -> dict:
         return BranchRecord(name, phase, level, status, states, error, start_hash, wall,
-                            solver, marks_done, cycle=cycle).to_dict()
+                            solver, marks_done, **(tags or {})).to_dict()
 
     def run(self) -> dict:
         """The whole program (static or dynamic path); returns the results document."""
@@ -419,11 +411,15 @@ class NetworkProgram:
         self.progress(f"{network_label(self.scene)}: "
                       f"{len(model.net.segments)} segments, {len(model.net.attachment)} "
                       f"attachment nodes, {model.forms.V.dofmap.index_map.size_global * 3} dofs")
-        contraction = self.contract()
-        records = [contraction] + [self.recover(level, contraction) for level in self.levels
-                                   if self.scene["load"]["recovery"]]
-        if self.scene["load"]["program"] == "cycles":
-            records += self.cycles(records)
+        program = self.scene["load"]["program"]
+        if program == "train_sweep":
+            records = train_sweep(self)
+        else:
+            contraction = self.contract()
+            records = [contraction] + [self.recover(level, contraction) for level in
+                                       self.levels if self.scene["load"]["recovery"]]
+            if program == "cycles":
+                records += cycles(self, records)
         summary = [_level_summary(r) for r in records if r["phase"] == "recovery"]
         probes = self.probes(records) if self.scene["probe"]["enabled"] else None
         doc = self._document(records, summary, model.effects())
@@ -440,7 +436,7 @@ class NetworkProgram:
             if r["phase"] == "recovery" and r["status"] == "complete":
                 last = r["states"][-1]
                 out.append({"at": "recovered", "level": r["level"],
-                            **({"cycle": r["cycle"]} if "cycle" in r else {}),
+                            **{k: r[k] for k in PROGRAM_TAGS if k in r},
                             **probe(self.model, self.cont, self.store.load_state(last),
                                     last["eps_r"], strain)})
         for p in out:
@@ -454,7 +450,7 @@ class NetworkProgram:
         """Phase 1: the contraction from the reference through every level."""
         return self.branch("contraction", "contraction", None,
                            {"w": np.zeros_like(self.cont.x.array)}, 0.0,
-                           _marks(0.0, self.levels[-1], self.scene["load"]["record_every"],
+                           marks(0.0, self.levels[-1], self.scene["load"]["record_every"],
                                   self.levels))
 
     def recover(self, level: float, contraction: dict) -> dict:
@@ -465,29 +461,7 @@ class NetworkProgram:
             return BranchRecord(name, "recovery", level, "not_started", error={
                 "message": f"contraction did not reach {level}"}).to_dict()
         return self.branch(name, "recovery", level, self.store.load_state(at[-1]), level,
-                           _marks(level, 0.0, self.scene["load"]["record_every"]))
-
-    def cycles(self, first: list) -> list:
-        """Cycles 2 .. load.cycles of each level: from the previous cycle's recovered state,
-        contract to the level and recover to eps_r = 0."""
-        out, every = [], self.scene["load"]["record_every"]
-        for level in self.levels:
-            prev = next(r for r in first if r["phase"] == "recovery" and r["level"] == level)
-            tag = f"{level:.{LEVEL_DECIMALS}f}"
-            for k in range(2, self.scene["load"]["cycles"] + 1):
-                if prev["status"] != "complete":
-                    break
-                up = self.branch(f"cycle{k}_contraction_{tag}", "contraction", level,
-                                 self.store.load_state(prev["states"][-1]), 0.0,
-                                 _marks(0.0, level, every), k)
-                out.append(up)
-                if up["status"] != "complete":
-                    break
-                prev = self.branch(f"cycle{k}_recovery_{tag}", "recovery", level,
-                                   self.store.load_state(up["states"][-1]), level,
-                                   _marks(level, 0.0, every), k)
-                out.append(prev)
-        return out
+                           marks(level, 0.0, self.scene["load"]["record_every"]))
 
     def _document(self, records, summary, effects) -> dict:
         """The results document of the run from its branch records."""
@@ -512,8 +486,8 @@ SUMMARY_KEYS = ("eps_r", "energy", "residual", "newton_correction", "displacemen
 def _level_summary(r: dict) -> dict:
     """The results document's `recoveries` entry of one static recovery record."""
     events = r.get("events", [])
-    cycle = {"cycle": r["cycle"]} if "cycle" in r else {}
-    return cycle | {
+    tags = {k: r[k] for k in PROGRAM_TAGS if k in r}
+    return tags | {
         "level": r["level"], "status": r["status"],
         "final": {k: r["states"][-1][k] for k in SUMMARY_KEYS} if r["states"] else None,
         "perturbation_return": r.get("perturbation_return"), "path": r.get("path"),

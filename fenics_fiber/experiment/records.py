@@ -31,7 +31,8 @@ class BranchRecord:
     static_resolve: dict | None = None                # dynamic: the end state re-solved
     time: float | None = None        # dynamic: time at the end of the hold, s
     kinetic_energy: float | None = None               # dynamic: at the end of the hold
-    cycle: int | None = None         # program cycles: the cycle (2, 3, ...) of the branch
+    cycle: int | None = None         # load programs: the cycle of the branch (docs/results.md)
+    stage: str | None = None         # train_sweep: train | sweep
 
     def to_dict(self) -> dict:
         """The JSON record: every field that is set, plus the path's eigenvalue summary and

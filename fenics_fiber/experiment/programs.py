@@ -1,0 +1,76 @@
+"""Load programs of a network run beyond the first contraction and its recoveries
+(load.program): `cycles` and `train_sweep`. Each is a sequence of NetworkProgram branches,
+every branch starting from the saved end state of the one before it.
+
+- cycles: after the contraction_recovery program, per level, cycles 2 .. load.cycles each
+  contract from the previous recovered state to the level and recover to eps_r = 0
+  (branches cycle<k>_contraction_<level>, cycle<k>_recovery_<level>; states carry `cycle`).
+- train_sweep: load.cycles training cycles to load.train_level from the virgin matrix
+  (train<k>_contraction, train<k>_recovery; states carry stage "train" and `cycle`), then a
+  sweep through load.levels in rising order, each contracted from the previous recovered
+  state and recovered (sweep_contraction_<level>, sweep_recovery_<level>; stage "sweep").
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from fenics_fiber.scene import LEVEL_DECIMALS
+
+PROGRAM_TAGS = ("stage", "cycle")      # what a program's branches and states are tagged with
+
+
+def marks(start: float, end: float, every: float, levels=()) -> list[float]:
+    """Load targets from start to end (either direction): every `every`, plus levels."""
+    n = max(int(np.ceil(abs(end - start) / every - 1e-9)), 1)
+    pts = set(np.round(np.linspace(start, end, n + 1)[1:], 12).tolist())
+    lo, hi = min(start, end), max(start, end)
+    pts |= {round(x, 12) for x in levels if lo < x <= hi}
+    return sorted(pts, reverse=end < start)
+
+
+def _cycle(prog, names: tuple, level: float, start_state: dict, tags: dict) -> list:
+    """Contract from `start_state` (at eps_r = 0) to `level` and recover; the records made
+    (the recovery is left out when the contraction did not complete)."""
+    every = prog.scene["load"]["record_every"]
+    up = prog.branch(names[0], "contraction", level, start_state, 0.0,
+                     marks(0.0, level, every), tags)
+    if up["status"] != "complete":
+        return [up]
+    down = prog.branch(names[1], "recovery", level, prog.store.load_state(up["states"][-1]),
+                       level, marks(level, 0.0, every), tags)
+    return [up, down]
+
+
+def cycles(prog, first: list) -> list:
+    """Cycles 2 .. load.cycles of each level, after the records `first` of cycle 1."""
+    out = []
+    for level in prog.levels:
+        prev = next(r for r in first if r["phase"] == "recovery" and r["level"] == level)
+        tag = f"{level:.{LEVEL_DECIMALS}f}"
+        for k in range(2, prog.scene["load"]["cycles"] + 1):
+            if prev["status"] != "complete":
+                break
+            made = _cycle(prog, (f"cycle{k}_contraction_{tag}", f"cycle{k}_recovery_{tag}"),
+                          level, prog.store.load_state(prev["states"][-1]), {"cycle": k})
+            out += made
+            prev = made[-1]
+    return out
+
+
+def train_sweep(prog) -> list:
+    """The training cycles, then the sweep; every record made."""
+    load = prog.scene["load"]
+    state = {"w": np.zeros_like(prog.cont.x.array)}
+    out = []
+    steps = [((f"train{k}_contraction", f"train{k}_recovery"), load["train_level"],
+              {"stage": "train", "cycle": k}) for k in range(1, load["cycles"] + 1)]
+    steps += [((f"sweep_contraction_{lv:.{LEVEL_DECIMALS}f}",
+                f"sweep_recovery_{lv:.{LEVEL_DECIMALS}f}"), lv, {"stage": "sweep"})
+              for lv in prog.levels]
+    for names, level, tags in steps:
+        made = _cycle(prog, names, level, state, tags)
+        out += made
+        if made[-1]["phase"] != "recovery" or made[-1]["status"] != "complete":
+            break
+        state = prog.store.load_state(made[-1]["states"][-1])
+    return out
