@@ -30,7 +30,9 @@ def run_case(out: Path, seed: int, model: str, train: float) -> dict:
             "probe.enabled=true", "output.xdmf=false", *MODELS[model]]
     cmd = FF + ["run", str(ROOT / "scenes" / "train-sweep.toml"),
                 *sum((["--set", s] for s in sets), []), "--out", str(out)]
-    subprocess.run(cmd, check=True, cwd=ROOT, stdout=subprocess.DEVNULL)
+    p = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True)
+    if p.returncode:
+        sys.exit(f"{out}: the run failed: {p.stderr.strip().splitlines()[-1]}")
     metrics = json.loads((out / "metrics.json").read_text())
     probes = json.loads((out / "results.json").read_text())["probes"]
     stiff = {p["level"]: p["stiffness"] for p in probes if p.get("stage") == "sweep"}
