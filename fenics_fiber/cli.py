@@ -171,10 +171,6 @@ def study_command(scene_path: str, overrides: list[str], out: str,
     if resolved["geometry"]["type"] != "network":
         raise SceneError("geometry.type", "the study command needs geometry.type = 'network'",
                          resolved["geometry"]["type"])
-    if resolved["load"]["program"] == "train_sweep":
-        raise SceneError("load.program", "a study aggregates the contraction_recovery and "
-                         "cycles programs; run train_sweep with `fenics-fiber run`",
-                         "train_sweep")
     from mpi4py import MPI
 
     from fenics_fiber.experiment import budget

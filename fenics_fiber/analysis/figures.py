@@ -72,8 +72,12 @@ class Study:
         mechanisms = (f"; plasticity eps_y {plastic['yield_strain']:g}, H/EA "
                       f"{plastic['hardening']:g}" + (", tension only" if plastic["tension_only"]
                                                      else "")) if plastic.get("enabled") else ""
+        load = s["load"]
+        program = {"cycles": f"; program cycles ({load.get('cycles')} per level)",
+                   "train_sweep": f"; program train_sweep (trained {load.get('cycles')} x at "
+                                  f"{load.get('train_level')})"}.get(load.get("program"), "")
         return (f"fenics_fiber {v.get('fenics_fiber', '?')}, dolfinx {v.get('dolfinx', '?')}; "
-                f"{path}; LU {sol['lu']}, rtol {sol['rtol']:g}, displacement_tol "
+                f"{path}{program}; LU {sol['lu']}, rtol {sol['rtol']:g}, displacement_tol "
                 f"{sol['displacement_tol']:g}; inclusion {s['inclusion']['model']}; "
                 f"{s['network']['elements_per_segment']} el/segment, EI {s['material']['EI']:g}"
                 f"{mechanisms}; seeds {d['completed_seeds']}; flagged reported states: {flagged}")
@@ -319,7 +323,41 @@ def draw_all(study_dir: Path) -> list[Path]:
     _versus(st, None, "contracted.k_normalised.2.0", "$\\epsilon_r$", "$k/k_{max}$ (contracted)",
             "Fig. S1d: stiffness during contraction", "figS1d_k", w)
     _size_effect(st, w)
+    _programs(st, w)
     return w
+
+
+def _programs(st: Study, written):
+    """The load programs' read-outs: xi after recovery per cycle (cycles), and the change
+    from the trained state against the sweep level (train_sweep)."""
+    d = st.doc
+    if d.get("cycles"):
+        fig, ax = plt.subplots(figsize=(4.2, 3.2))
+        for k, levels in [(1, st.levels)] + [(c["cycle"], c["levels"]) for c in d["cycles"]]:
+            pts = [(lv["level"], *_scalar(st, lv, "recovered.psi2.region_total.2.0"))
+                   for lv in levels if lv.get("recovered")]
+            ax.errorbar([p[0] for p in pts], [p[1] for p in pts], yerr=[p[2] or 0 for p in pts],
+                        fmt="o-", ms=3, capsize=2, label=f"cycle {k}")
+        ax.set_xlabel("$\\epsilon_r$")
+        ax.set_ylabel("$\\xi$ / $L_f$ after recovery (2 $L_f$)")
+        ax.set_title("Cycles: permanent defects after each cycle", fontsize=9)
+        ax.legend(fontsize=6)
+        st.save(fig, "cycles_xi", written)
+    if d.get("readout"):
+        sweep = d["readout"]["sweep"]
+        fig, axes = plt.subplots(1, 2, figsize=(7.5, 3.2))
+        for ax, key, label in ((axes[0], "xi.2.0", "$\\xi$(recovered − trained) / $L_f$"),
+                               (axes[1], "max_displacement",
+                                "max $|u - u_{trained}|$ / $L_f$")):
+            y = [st.get(e, key) for e in sweep]
+            ax.errorbar([e["level"] for e in sweep], y, yerr=[st.get(e, key, "sem") or 0
+                                                              for e in sweep],
+                        fmt="o-", ms=3, capsize=2)
+            ax.axvline(d["scene"]["load"]["train_level"], color="0.6", ls=":", lw=1)
+            ax.set_xlabel("sweep level $\\epsilon_r$")
+            ax.set_ylabel(label)
+            ax.set_title("Train and sweep: read-out (dotted: trained level)", fontsize=9)
+        st.save(fig, "train_sweep_readout", written)
 
 
 def _size_effect(st: Study, written):

@@ -191,19 +191,8 @@ def aggregate(out: Path, scene: dict, seeds: list) -> dict:
         provenance[s["seed"]] = {"versions": res["versions"], "solver": res["solver"],
                                  "error": res["error"], "timing": res["timing"],
                                  "invocations": res.get("invocations", [])}
-    levels = []
-    for level in sorted(set(scene["load"]["levels"])):
-        rows = [next(r for r in m["levels"] if abs(r["level"] - level) < 1e-9)
-                for m in metrics.values()
-                if any(abs(r["level"] - level) < 1e-9 for r in m["levels"])]
-        entry = {"level": level, "n_seeds": {}}
-        for phase in ("contracted", "recovered"):
-            have = [r[phase] for r in rows if r[phase] is not None]
-            entry["n_seeds"][phase] = len(have)
-            entry[phase] = _combine(have) if have else None
-        entry["recovery_path"] = _recovery_path([r for r in rows if r["recovered"]])
-        levels.append(entry)
-    _normalise_stiffness(levels)
+    levels = _levels([m["levels"] for m in metrics.values()], scene["load"]["levels"])
+    extra = _program_entries(list(metrics.values()), scene["load"]["levels"])
     refs = [m["reference"] for m in metrics.values()]
     return {"format": STUDY_FORMAT, "scene": scene,
             "seeds": {str(s["seed"]): {k: v for k, v in s.items() if k != "seed"}
@@ -212,7 +201,52 @@ def aggregate(out: Path, scene: dict, seeds: list) -> dict:
             "provenance": provenance,
             "r": next(iter(metrics.values()))["r"] if metrics else [],
             "reference": _combine(refs) if refs else None,
-            "levels": levels}
+            "levels": levels, **extra}
+
+
+def _levels(per_seed: list, levels: list) -> list:
+    """Per level: contracted and recovered metrics combined over the seeds' level lists."""
+    out = []
+    for level in sorted(set(levels)):
+        rows = [next(r for r in rows if abs(r["level"] - level) < 1e-9) for rows in per_seed
+                if any(abs(r["level"] - level) < 1e-9 for r in rows)]
+        entry = {"level": level, "n_seeds": {}}
+        for phase in ("contracted", "recovered"):
+            have = [r[phase] for r in rows if r[phase] is not None]
+            entry["n_seeds"][phase] = len(have)
+            entry[phase] = _combine(have) if have else None
+        entry["recovery_path"] = _recovery_path([r for r in rows if r["recovered"]])
+        out.append(entry)
+    _normalise_stiffness(out)
+    return out
+
+
+def _program_entries(metrics: list, levels: list) -> dict:
+    """The load programs' parts of study.json: `cycles` (per later cycle, its levels) and
+    `readout` (train_sweep: per training cycle and per sweep level, over the seeds)."""
+    out = {}
+    cycles = sorted({c["cycle"] for m in metrics for c in m.get("cycles", [])})
+    if cycles:
+        out["cycles"] = [{"cycle": k, "levels": _levels(
+            [c["levels"] for m in metrics for c in m.get("cycles", []) if c["cycle"] == k],
+            levels)} for k in cycles]
+    readouts = [m["readout"] for m in metrics if "readout" in m]
+    if readouts:
+        out["readout"] = {part: [
+            {key: entries[0][key], "n_seeds": len(entries),
+             **_combine([{k: v for k, v in e.items() if k != key} for e in entries])}
+            for entries in _by(part, key, readouts)]
+            for part, key in (("training", "cycle"), ("sweep", "level"))}
+    return out
+
+
+def _by(part: str, key: str, readouts: list) -> list:
+    """The entries of readout[part] of every seed, grouped by their `key` (in order)."""
+    groups = {}
+    for r in readouts:
+        for e in r[part]:
+            groups.setdefault(round(e[key], 6), []).append(e)
+    return [groups[k] for k in sorted(groups)]
 
 
 def _normalise_stiffness(levels: list):

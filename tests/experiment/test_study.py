@@ -215,3 +215,31 @@ def test_truncated_seed_results_are_rerun_from_the_branches(serial, tmp_path):
     np.testing.assert_array_equal(numbers(a), numbers(json.loads((out / "study.json")
                                                                  .read_text())))
     assert len(a["invocations"]) == before + 1           # each invocation listed
+
+
+@pytest.mark.parametrize("program", ["cycles", "train_sweep"])
+def test_a_study_of_a_load_program_aggregates_and_draws_it(tmp_path, program):
+    out = tmp_path / program
+    extra = ["load.program=" + program, "load.cycles=2", "load.train_level=0.2",
+             "mechanisms.plasticity.enabled=true", "mechanisms.plasticity.yield_strain=0.002"]
+    r = study(out, *extra)
+    assert r.returncode == 0, r.stderr[-2000:]
+    doc = json.loads((out / "study.json").read_text())
+    seeds = [json.loads((out / f"seed_{s}" / "metrics.json").read_text()) for s in (1, 2)]
+    if program == "cycles":
+        (cycle,) = doc["cycles"]
+        got = cycle["levels"][1]["recovered"]["psi2"]["region_total"]["2.0"]
+        want = [m["cycles"][0]["levels"][1]["recovered"]["psi2"]["region_total"]["2.0"]
+                for m in seeds]
+    else:
+        assert [e["level"] for e in doc["readout"]["sweep"]] == [0.2, 0.4]
+        got = doc["readout"]["sweep"][1]["xi"]["2.0"]
+        want = [m["readout"]["sweep"][1]["xi"]["2.0"] for m in seeds]
+        assert doc["readout"]["sweep"][1]["n_seeds"] == 2
+    assert got["mean"] == pytest.approx(np.mean(want), rel=1e-12)
+    assert got["sem"] == pytest.approx(np.std(want, ddof=1) / np.sqrt(2), rel=1e-9)
+    r = subprocess.run(CLI + ["figures", str(out)], capture_output=True, text=True, cwd=ROOT,
+                       timeout=300)
+    assert r.returncode == 0, r.stderr[-2000:]
+    name = "cycles_xi" if program == "cycles" else "train_sweep_readout"
+    assert (out / "figures" / f"{name}.png").exists()

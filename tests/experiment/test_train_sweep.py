@@ -48,10 +48,3 @@ def test_the_read_out_has_a_kink_at_the_trained_level_only_with_a_mechanism(tmp_
         assert t1 > 1e-7 and t2 == pytest.approx(t1, rel=1e-9)         # trained in one cycle
     assert [r.get("stage") for r in doc["recoveries"]] == ["train"] * 2 + ["sweep"] * 5
 
-
-def test_a_study_of_a_train_sweep_is_refused_in_one_line(tmp_path):
-    p = subprocess.run([sys.executable, "-m", "fenics_fiber.cli", "study",
-                        str(SCENES / "paper.toml"), "--set", "load.program=train_sweep",
-                        "--out", str(tmp_path / "s")], capture_output=True, text=True, cwd=ROOT)
-    assert p.returncode == 2 and len(p.stderr.strip().splitlines()) == 1
-    assert "load.program" in p.stderr and "Traceback" not in p.stderr
