@@ -34,10 +34,16 @@ def run_case(out: Path, seed: int, model: str, train: float) -> dict:
     if p.returncode:
         sys.exit(f"{out}: the run failed: {p.stderr.strip().splitlines()[-1]}")
     metrics = json.loads((out / "metrics.json").read_text())
-    probes = json.loads((out / "results.json").read_text())["probes"]
+    doc = json.loads((out / "results.json").read_text())
+    probes = doc["probes"]
     stiff = {p["level"]: p["stiffness"] for p in probes if p.get("stage") == "sweep"}
     virgin = next(p["stiffness"] for p in probes if p["at"] == "virgin")
-    return {"model": model, "train_level": train, "virgin_stiffness": virgin, "sweep": [
+    sol, v = doc["scene"]["solver"], doc["versions"]
+    settings = (f"fenics_fiber {v.get('fenics_fiber')}, dolfinx {v.get('dolfinx')}; LU "
+                f"{sol['lu']}, rtol {sol['rtol']:g}, displacement_tol "
+                f"{sol['displacement_tol']:g}")
+    return {"model": model, "train_level": train, "virgin_stiffness": virgin,
+            "settings": settings, "sweep": [
         {"level": r["level"], "xi": r["xi"]["2.0"], "max_displacement": r["max_displacement"],
          "stiffness": stiff.get(r["level"]), "flagged": r["flagged"]}
         for r in metrics["readout"]["sweep"]]}
@@ -65,7 +71,7 @@ def figure(cases: list, path: Path, seed: int):
     axes[0].legend(fontsize=7)
     fig.text(0.01, 0.01, f"seed {seed}, 23 L_f, rigid inclusion, static continuation "
              "(certified states), two training cycles; plastic: ε_y = 0.005, H/EA = 0.1, "
-             "tension only", fontsize=7)
+             f"tension only; {cases[0]['settings']}", fontsize=6)
     fig.tight_layout(rect=(0, 0.04, 1, 1))
     fig.savefig(path, dpi=130)
 
