@@ -49,13 +49,19 @@ def network_size(scene: dict) -> tuple[float, float]:
 
 
 def load_marks(scene: dict) -> float:
-    """Load marks of the whole program (contraction, then every recovery)."""
+    """Load marks of the whole program: contraction, then every recovery; a cycles program
+    repeats each level's contraction and recovery, a train_sweep program makes load.cycles
+    training cycles and one cycle per sweep level."""
     load = scene["load"]
     levels = load["levels"]
     every = load["record_every"]
+    cycle = sum(2 * (lv / every + 1) for lv in levels)          # to every level and back
+    if load["program"] == "train_sweep":
+        return load["cycles"] * 2 * (load["train_level"] / every + 1) + cycle
     contraction = max(levels) / every + len(levels)
     recoveries = sum(levels) / every + len(levels) if load["recovery"] else 0.0
-    return contraction + recoveries
+    later = (load["cycles"] - 1) * cycle if load["program"] == "cycles" else 0.0
+    return contraction + recoveries + later
 
 
 def estimate(scene: dict) -> dict:
