@@ -181,7 +181,7 @@ def _recovery_path(rows: list) -> list:
 
 def aggregate(out: Path, scene: dict, seeds: list) -> dict:
     """study.json from the per-seed metrics files that exist (failed seeds are listed)."""
-    metrics, provenance = {}, {}
+    metrics, provenance, probes = {}, {}, []
     for s in sorted(seeds, key=lambda s: s["seed"]):
         run_dir = out / f"seed_{s['seed']}"
         if s["status"] != "complete" or not (run_dir / "metrics.json").exists():
@@ -191,8 +191,11 @@ def aggregate(out: Path, scene: dict, seeds: list) -> dict:
         provenance[s["seed"]] = {"versions": res["versions"], "solver": res["solver"],
                                  "error": res["error"], "timing": res["timing"],
                                  "invocations": res.get("invocations", [])}
+        probes += res.get("probes", [])
     levels = _levels([m["levels"] for m in metrics.values()], scene["load"]["levels"])
     extra = _program_entries(list(metrics.values()), scene["load"]["levels"])
+    if probes:
+        extra["probes"] = _probes(probes)
     refs = [m["reference"] for m in metrics.values()]
     return {"format": STUDY_FORMAT, "scene": scene,
             "seeds": {str(s["seed"]): {k: v for k, v in s.items() if k != "seed"}
@@ -238,6 +241,20 @@ def _program_entries(metrics: list, levels: list) -> dict:
             for entries in _by(part, key, readouts)]
             for part, key in (("training", "cycle"), ("sweep", "level"))}
     return out
+
+
+PROBE_KEYS = ("at", "level", "stage", "cycle")
+PROBE_VALUES = ("stiffness", "stiffness_from_energy", "force", "energy", "certified", "stable")
+
+
+def _probes(probes: list) -> list:
+    """The seeds' probes grouped by what was probed (virgin, or a recovered state by its
+    level, stage and cycle): `n_seeds` and the combined values."""
+    groups = {}
+    for p in probes:
+        groups.setdefault(tuple(p.get(k) for k in PROBE_KEYS), []).append(p)
+    return [dict(zip(PROBE_KEYS, key)) | {"n_seeds": len(ps)} | _combine(
+        [{k: p[k] for k in PROBE_VALUES} for p in ps]) for key, ps in groups.items()]
 
 
 def _by(part: str, key: str, readouts: list) -> list:

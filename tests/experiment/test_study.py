@@ -221,7 +221,8 @@ def test_truncated_seed_results_are_rerun_from_the_branches(serial, tmp_path):
 def test_a_study_of_a_load_program_aggregates_and_draws_it(tmp_path, program):
     out = tmp_path / program
     extra = ["load.program=" + program, "load.cycles=2", "load.train_level=0.2",
-             "mechanisms.plasticity.enabled=true", "mechanisms.plasticity.yield_strain=0.002"]
+             "mechanisms.plasticity.enabled=true", "mechanisms.plasticity.yield_strain=0.002",
+             "probe.enabled=true"]
     r = study(out, *extra)
     assert r.returncode == 0, r.stderr[-2000:]
     doc = json.loads((out / "study.json").read_text())
@@ -238,6 +239,15 @@ def test_a_study_of_a_load_program_aggregates_and_draws_it(tmp_path, program):
         assert doc["readout"]["sweep"][1]["n_seeds"] == 2
     assert got["mean"] == pytest.approx(np.mean(want), rel=1e-12)
     assert got["sem"] == pytest.approx(np.std(want, ddof=1) / np.sqrt(2), rel=1e-9)
+    runs = [json.loads((out / f"seed_{s}" / "results.json").read_text())["probes"]
+            for s in (1, 2)]
+    assert len(doc["probes"]) == len(runs[0])          # one group per probed state
+    last = runs[0][-1]
+    group = next(g for g in doc["probes"] if all(g[k] == last.get(k) for k in
+                                                  ("at", "level", "stage", "cycle")))
+    assert group["n_seeds"] == 2
+    assert group["stiffness"]["mean"] == pytest.approx(
+        np.mean([r[-1]["stiffness"] for r in runs]), rel=1e-12)
     r = subprocess.run(CLI + ["figures", str(out)], capture_output=True, text=True, cwd=ROOT,
                        timeout=300)
     assert r.returncode == 0, r.stderr[-2000:]
