@@ -61,6 +61,10 @@ class OutputError(RuntimeError):
     """The output directory cannot be used; str() is one line naming it."""
 
 
+class RanksError(RuntimeError):
+    """A command started on more MPI ranks than it can use; str() is one line."""
+
+
 def output_dir(out: str) -> Path:
     """--out as a writable directory (made if missing), or OutputError naming it."""
     path = Path(out)
@@ -82,6 +86,14 @@ def run_command(scene_path: str, overrides: list[str], out: str) -> int:
     from fenics_fiber import scene as scene_mod
     from fenics_fiber.experiment import budget
     resolved = scene_mod.load(scene_path, overrides)   # bad input fails before MPI starts
+    from mpi4py import MPI
+    if MPI.COMM_WORLD.size > 1:             # one line from rank 0, the others stop quietly
+        if MPI.COMM_WORLD.rank == 0:
+            raise RanksError(f"fenics-fiber run solves one scene on one MPI rank, not "
+                              f"{MPI.COMM_WORLD.size} (a mesh is not partitioned over ranks "
+                              f"yet); run it without mpirun, or use `mpirun -n K fenics-fiber "
+                              f"study` to spread networks over ranks")
+        return 2
     out_dir = output_dir(out)
     budget.check(resolved, out_dir)
     _quiet()
@@ -257,7 +269,7 @@ def main(argv: list[str] | None = None) -> int:
             return metrics_command(args.run_dir)
         return run_command(args.scene, args.set, args.out)
     except (SceneError, NetworkError, OutputError, RunConflict, DamagedFile, StudyError,
-            DiskError, ImportFailed) as err:
+            DiskError, ImportFailed, RanksError) as err:
         return _error(str(err))
     except OSError as err:                 # a full disk, a directory that went away, ...
         where = f"{err.filename}: " if err.filename else ""

@@ -2,11 +2,12 @@
 and nothing written that a later run would read as valid."""
 import json
 import os
+import shutil
 import subprocess
 import sys
 
 import pytest
-from conftest import ROOT, SCENES
+from conftest import ENV_BEFORE_MPI, ROOT, SCENES
 
 from fenics_fiber.io.files import write_json
 
@@ -251,3 +252,15 @@ def test_bad_network_file(tmp_path, content, words):
     refused(cli("run", PAPER, "--set", f"network.file='{path}'", "--out", out), str(path),
             words)
     assert not (out / "run.json").exists()
+
+
+def test_run_on_several_mpi_ranks_is_one_line_not_a_traceback(tmp_path):
+    p = subprocess.run([shutil.which("mpirun"), "--allow-run-as-root", "--oversubscribe", "-n",
+                        "2", sys.executable, "-m", "fenics_fiber.cli", "run",
+                        str(SCENES / "cantilever.toml"), "--out", str(tmp_path / "o")],
+                       capture_output=True, text=True, cwd=ROOT, env=ENV_BEFORE_MPI,
+                       timeout=300)
+    ours = [line for line in p.stderr.splitlines() if line.startswith("fenics-fiber:")]
+    assert p.returncode != 0 and "Traceback" not in p.stderr
+    assert len(ours) == 1 and "one MPI rank, not 2" in ours[0], p.stderr[-1500:]
+    assert not (tmp_path / "o").exists()
