@@ -417,17 +417,18 @@ def fingerprint(scene: dict) -> str:
     return hashlib.sha1(json.dumps(_run_settings(scene), sort_keys=True).encode()).hexdigest()
 
 
-def network_file(scene: dict) -> str:
-    """The scene's network file with {seed} replaced by network.seed ("" to generate)."""
+def network_file(scene: dict, seed: int | None = None) -> str:
+    """The scene's network file with {seed} replaced by `seed` (default network.seed); ""
+    to generate."""
     p = scene["network"]
-    return p["file"].replace("{seed}", str(p["seed"]))
+    return p["file"].replace("{seed}", str(p["seed"] if seed is None else seed))
 
 
 def check_network_files(scene: dict, seeds: list) -> None:
     """SceneError naming the first of the seeds whose network file does not exist."""
     template = scene["network"]["file"]
     for seed in seeds if template else []:
-        path = template.replace("{seed}", str(seed))
+        path = network_file(scene, seed)
         if not Path(path).is_file():
             raise SceneError("network.file", "must name an existing network.geom.json" +
                              (f" (for seed {seed})" if "{seed}" in template else ""), path)

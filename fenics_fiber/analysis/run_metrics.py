@@ -182,12 +182,14 @@ class RunMetrics:
             return ends[-1] if ends else None
         train_level = self.doc["scene"]["load"]["train_level"]
         ends = [recovered(k, "train", train_level) for k in range(1, n + 1)]
+        loaded = [None if e is None else self._state(e) for e in ends]
         out = {"training": [{"cycle": k + 1, "energy": e["energy"], "flagged": e["flagged"],
-                             "xi": self.defects(self._state(e).xi - ref.xi)["region_total"]}
-                            for k, e in enumerate(ends) if e is not None], "sweep": []}
-        if ends[-1] is None:
+                             "xi": self.defects(st.xi - ref.xi)["region_total"]}
+                            for k, (e, st) in enumerate(zip(ends, loaded)) if e is not None],
+               "sweep": []}
+        trained = loaded[-1]
+        if trained is None:
             return out
-        trained = self._state(ends[-1])
         u_trained = self._u_near(trained)
         for level in levels:
             e = recovered(1, "sweep", level)

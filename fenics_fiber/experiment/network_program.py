@@ -23,7 +23,7 @@ from fenics_fiber import compat
 from fenics_fiber.analysis.metrics import REGIONS, force_threshold, segment_radius, tension_fraction
 from fenics_fiber.experiment.branch_store import MARK_TOL, BranchStore, content_hash
 from fenics_fiber.experiment.probe import probe
-from fenics_fiber.experiment.programs import PROGRAM_TAGS, cycles, marks, train_sweep
+from fenics_fiber.experiment.programs import cycles, marks, program_tags, train_sweep
 from fenics_fiber.experiment.records import BranchRecord
 from fenics_fiber.io.files import save_arrays
 from fenics_fiber.io.xdmf import BeamXDMF
@@ -436,7 +436,7 @@ class NetworkProgram:
             if r["phase"] == "recovery" and r["status"] == "complete":
                 last = r["states"][-1]
                 out.append({"at": "recovered", "level": r["level"],
-                            **{k: r[k] for k in PROGRAM_TAGS if k in r},
+                            **program_tags(r),
                             **probe(self.model, self.cont, self.store.load_state(last),
                                     last["eps_r"], strain)})
         for p in out:
@@ -486,8 +486,7 @@ SUMMARY_KEYS = ("eps_r", "energy", "residual", "newton_correction", "displacemen
 def _level_summary(r: dict) -> dict:
     """The results document's `recoveries` entry of one static recovery record."""
     events = r.get("events", [])
-    tags = {k: r[k] for k in PROGRAM_TAGS if k in r}
-    return tags | {
+    return program_tags(r) | {
         "level": r["level"], "status": r["status"],
         "final": {k: r["states"][-1][k] for k in SUMMARY_KEYS} if r["states"] else None,
         "perturbation_return": r.get("perturbation_return"), "path": r.get("path"),

@@ -19,6 +19,11 @@ from fenics_fiber.scene import LEVEL_DECIMALS
 PROGRAM_TAGS = ("stage", "cycle")      # what a program's branches and states are tagged with
 
 
+def program_tags(record: dict) -> dict:
+    """The `stage` and `cycle` a branch record carries (none for contraction_recovery)."""
+    return {k: record[k] for k in PROGRAM_TAGS if k in record}
+
+
 def marks(start: float, end: float, every: float, levels=()) -> list[float]:
     """Load targets from start to end (either direction): every `every`, plus levels."""
     n = max(int(np.ceil(abs(end - start) / every - 1e-9)), 1)

@@ -133,21 +133,21 @@ def _optimise_lengths(X, E, fixed, rng):
         for _ in range(PASSES):
             swapping = rng.random(len(X)) < SWAP_FRACTIONS[r]
             E = _swap_pass(X, E, skip, swapping, rng)
-            colour = _recolour(colour, E)
-            accepted = _move_pass(X, _move_sets(E, fixed, colour), STEPS[r], accepted,
+            ptr, nbr = adjacency(len(X), E)
+            colour = _recolour(colour, E, ptr, nbr)
+            accepted = _move_pass(X, _move_sets(ptr, nbr, fixed, colour), STEPS[r], accepted,
                                   possible, ~swapping, rng)
     return X, E
 
 
-def _recolour(colour, E) -> np.ndarray:
-    """A proper colouring of the graph E (no fiber joins two nodes of one colour) from one
-    that was proper before the last swaps: an end of each clashing fiber takes the smallest
-    colour none of its neighbours has."""
+def _recolour(colour, E, ptr, nbr) -> np.ndarray:
+    """A proper colouring of the graph E (CSR adjacency ptr, nbr; no fiber joins two nodes of
+    one colour) from one that was proper before the last swaps: an end of each clashing
+    fiber takes the smallest colour none of its neighbours has."""
     clash = E[colour[E[:, 0]] == colour[E[:, 1]]]
     if not len(clash):
         return colour
     colour = colour.copy()
-    ptr, nbr = adjacency(len(colour), E)
     for a, b in clash.tolist():
         if colour[a] == colour[b]:
             used = set(colour[nbr[ptr[b]:ptr[b + 1]]].tolist())
@@ -155,10 +155,10 @@ def _recolour(colour, E) -> np.ndarray:
     return colour
 
 
-def _move_sets(E, fixed, colour) -> list:
+def _move_sets(ptr, nbr, fixed, colour) -> list:
     """Per colour (an independent set), its interior nodes, and for each of their fibers the
-    owning node's position in the set and the node at the other end."""
-    ptr, nbr = adjacency(len(colour), E)
+    owning node's position in the set and the node at the other end (CSR adjacency ptr,
+    nbr)."""
     sets = []
     for c in range(colour.max() + 1):
         cls = np.flatnonzero((colour == c) & ~fixed)

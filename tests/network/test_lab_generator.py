@@ -6,6 +6,7 @@ from conftest import SCENES
 from fenics_fiber import scene
 from fenics_fiber.network import lab_generator as lab
 from fenics_fiber.network.cut import scene_network
+from fenics_fiber.network.generate import adjacency
 from fenics_fiber.network.statistics import statistics
 
 
@@ -70,9 +71,10 @@ def test_recolouring_after_swaps_is_a_proper_colouring():
     X, _ = lab._place(rng, 6.0)
     E = lab._link(X, rng.choice([3, 4, 5, 6], size=len(X), p=lab.VALENCY), 200, rng)
     colour = np.zeros(len(X), dtype=np.int64)                 # improper: one colour
-    fixed = lab._recolour(colour, E)
+    ptr, nbr = adjacency(len(X), E)
+    fixed = lab._recolour(colour, E, ptr, nbr)
     assert np.all(fixed[E[:, 0]] != fixed[E[:, 1]])
-    assert np.array_equal(lab._recolour(fixed, E), fixed)     # a proper one is kept
+    assert np.array_equal(lab._recolour(fixed, E, ptr, nbr), fixed)   # a proper one is kept
 
 
 LAB_RANGES = {"length_std": (0.61, 0.78), "length_median": (0.81, 0.90),
