@@ -99,6 +99,7 @@ def test_empty_scene_is_refused(tmp_path):
     (("probe.enabled=true", "inclusion.model='compliant'"), "probe.enabled"),
     ("load.program=spiral", "load.program"),
     ("load.cycles=0", "load.cycles"),
+    ("load.train_level=1.5", "load.train_level"),
     (("load.program=cycles", "load.recovery=false"), "load.program"),
     (("load.program=cycles", "solver.path='dynamic'"), "load.program"),
 ])
