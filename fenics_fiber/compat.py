@@ -159,6 +159,16 @@ def vertex_coordinates_by_vertex(mesh) -> np.ndarray:
     return out
 
 
+def replace_newton_matrix(newton, problem):
+    """Give dolfinx's NewtonSolver a fresh Jacobian matrix with the form's own sparsity (both
+    releases keep it in `_A` and take it with setJ)."""
+    import dolfinx.fem.petsc
+    old = newton._A
+    newton._A = dolfinx.fem.petsc.create_matrix(problem.a)
+    newton.setJ(problem.J, newton._A)
+    old.destroy()
+
+
 def gmshio():
     """dolfinx's gmsh interface module (0.5 needs the explicit submodule import)."""
     from dolfinx.io import gmshio as module

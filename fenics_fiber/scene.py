@@ -286,6 +286,34 @@ SCHEMA: dict[str, dict[str, Field]] = {
         "tension_only": Field(bool, True, "yield in tension only (collagen fibrils slide under "
                               "tension; compression stays elastic)"),
     },
+    "mechanisms.formation": {
+        "enabled": Field(bool, False, "networks: a rigid cross-link forms where two segments "
+                         "not joined through a node are pushed closer than capture_distance "
+                         "(one per segment pair, stress-free where it forms)"),
+        "capture_distance": _num("formation: deformed distance (L_f) below which a link forms",
+                                 0.01, 0.0, 1.0, open_lo=True),
+        "max_angle": _num("formation: largest angle between the two cells, degrees (90 = any "
+                          "angle; smaller = only near-parallel pairs, i.e. bundling)", 90.0, 0.0,
+                          90.0, open_lo=True),
+        "exclude_crossings": Field(bool, True, "formation: segments that cross in the "
+                                   "reference never link (they lie at different heights in a "
+                                   "quasi-2D matrix); false bonds them where they cross at "
+                                   "the first event"),
+        "link_stiffness": _num("formation: penalty stiffness of a rigid link, k_u = value EA / "
+                               "L_f and k_t = value EI / L_f (its slip is force / k_u)", 1e6,
+                               1.0, 1e10),
+        "event_tolerance": _num("formation: relative load resolution of a located event", 1e-6,
+                                1e-12, 1e-2),
+    },
+    "mechanisms.rupture": {
+        "enabled": Field(bool, False, "networks: a formed cross-link breaks when the force it "
+                         "transmits reaches critical_force (the network's own joints do not "
+                         "rupture); needs mechanisms.formation"),
+        "critical_force": _num("rupture: breaking force in segment Euler loads pi^2 EI / L_f^2",
+                               5.0, 0.0, 1e6, open_lo=True),
+        "event_tolerance": _num("rupture: relative load resolution of a located event", 1e-6,
+                                1e-12, 1e-2),
+    },
     "probe": {
         "enabled": Field(bool, False, "networks: probe stiffness of the virgin matrix and of "
                          "every recovered state (two extra solves at eps_r +- probe.strain each; "
@@ -394,12 +422,28 @@ def _check_consistency(s: dict) -> None:
             load["recovery"] and s["solver"]["path"] == "static"):
         raise SceneError("load.program", f"{load['program']} needs load.recovery = true and "
                          "solver.path = 'static'", load["program"])
+    _check_link_mechanisms(s)
     if s["mechanisms.plasticity"]["enabled"] and s["solver"]["path"] == "dynamic":
         raise SceneError("mechanisms.plasticity.enabled", "works on the static path only "
                          "(solver.path = 'static'): the dynamic path does not carry internal "
                          "variables yet")
     if g["type"] == "straight" and sup["start"] == "free" and sup["end"] == "free":
         raise SceneError("supports", "a straight beam free at both ends has no support")
+
+
+def _check_link_mechanisms(s: dict) -> None:
+    formation, rupture = s["mechanisms.formation"], s["mechanisms.rupture"]
+    for name, table in (("formation", formation), ("rupture", rupture)):
+        if not table["enabled"]:
+            continue
+        key = f"mechanisms.{name}.enabled"
+        if s["geometry"]["type"] != "network":
+            raise SceneError(key, "needs geometry.type = 'network'")
+        if s["solver"]["path"] != "static":
+            raise SceneError(key, "works on the static path only (solver.path = 'static')")
+    if rupture["enabled"] and not formation["enabled"]:
+        raise SceneError("mechanisms.rupture.enabled", "breaks formed cross-links only, so it "
+                         "needs mechanisms.formation.enabled = true")
 
 
 def _run_settings(scene: dict) -> dict:

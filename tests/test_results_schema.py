@@ -64,6 +64,25 @@ def test_plastic_states_and_beams(tmp_path):
         assert not undocumented(st["plasticity"], "states[]")
 
 
+def test_formation_states_and_events(tmp_path):
+    s = scene.load(SCENES / "paper.toml", ["network.domain_size=8", "load.levels=[0.3]",
+                                           "output.xdmf=false",
+                                           "mechanisms.formation.enabled=true",
+                                           "mechanisms.rupture.enabled=true",
+                                           "mechanisms.rupture.critical_force=1"])
+    doc = network_program.run(s, tmp_path, progress=lambda *a: None)
+    assert doc["effects"]["mechanisms"] == ["formation", "rupture"]
+    for st in doc["states"]:
+        assert not undocumented(st, "states[]")
+    events = [e for b in doc["branches"] for e in
+              json.loads((tmp_path / "branches" / f"{b['name']}.json").read_text())
+              ["solver"]["events"]]
+    kinds = {e["event"] for e in events}
+    assert {"link_formed", "link_broken"} <= kinds
+    for e in events:
+        assert not undocumented(e, "results.json")
+
+
 def test_network_results_document(network_run, tmp_path):
     import subprocess
     import sys

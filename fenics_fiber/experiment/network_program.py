@@ -28,6 +28,8 @@ from fenics_fiber.experiment.records import BranchRecord
 from fenics_fiber.io.files import save_arrays
 from fenics_fiber.io.xdmf import BeamXDMF
 from fenics_fiber.model import beam
+from fenics_fiber.model.crosslinks import CrossLinks
+from fenics_fiber.model.link_events import LINK_MEASURES, LinkEvents
 from fenics_fiber.model.plasticity import PLASTIC_MEASURES
 from fenics_fiber.network.cut import network_label, scene_network
 from fenics_fiber.network.files import save_network
@@ -80,10 +82,27 @@ class NetworkModel:
         self._fibers(meshes.fiber_cells, X)
         if inc["model"] == "compliant":
             self._compliant(inc, comm)
+        self.terms = [self.ports] if self.ports is not None else []
+        self.links = self.events = None
+        if scene["mechanisms.formation"]["enabled"]:
+            self._link_mechanisms()
+
+    def _link_mechanisms(self):
+        """Cross-links (an energy term) and their formation and rupture (the event hook)."""
+        s, EI = self.scene, self.scene["material"]["EI"]
+        formation = s["mechanisms.formation"]
+        k = formation["link_stiffness"]
+        constrained = np.unique(np.concatenate([bc.dof_indices()[0] for bc in self.bcs])) \
+            if self.bcs else np.zeros(0, dtype=np.int32)
+        self.links = CrossLinks(self.X, self.cell_blocks, k * s["material"]["EA"], k * EI,
+                                constrained)
+        self.events = LinkEvents(self.links, self.cell_segment, self.net.nodes,
+                                 self.net.segments, EI, formation, s["mechanisms.rupture"])
+        self.terms.append(self.links)
 
     def _compliant(self, inc, comm):
         """Port stiffness of the elastic disk at the attachment nodes (fenics_fiber.inclusion)."""
-        from fenics_fiber.model.inclusion import port_stiffness
+        from fenics_fiber.model.inclusion import PortEnergy, port_stiffness
         t0 = time.perf_counter()
         S = port_stiffness(self.net, inc["stiffness_ratio"], self.scene["material"]["EA"],
                            inc["poisson"], comm, inc["mesh_size"] or None)
@@ -95,7 +114,7 @@ class NetworkModel:
             q = np.zeros((len(blocks), 3))
             q[:, :2] = -eps * rel
             return q.ravel()
-        self.ports = (dofs, S, target)
+        self.ports = PortEnergy(dofs, S, target)
         self.timing["inclusion"] = time.perf_counter() - t0
 
     def _fibers(self, cell_tags, X):
@@ -161,24 +180,40 @@ class NetworkModel:
         axial force N_f and the strain energy W_f."""
         state = {"w": self.forms.w.x.array.copy(), "xi": self.excess_lengths(),
                  "N": self.axial_forces(), "energy": self._per_segment(self._energy_form)}
-        if self.plasticity is not None:       # the committed internal variables
-            state.update(self.plasticity.arrays())
-        return state
+        return state | self.internal_arrays()
+
+    def internal_arrays(self) -> dict:
+        """The mechanisms' state: committed plastic strains and the formed links."""
+        arrays = self.plasticity.arrays() if self.plasticity is not None else {}
+        return arrays | (self.links.arrays() if self.links is not None else {})
 
     def start_from(self, arrays: dict) -> np.ndarray:
         """Set the internal variables of a state file's arrays (none: the virgin matrix);
         returns its w."""
         if self.plasticity is not None:
             self.plasticity.restore(arrays)
+        if self.links is not None:
+            self.links.restore(arrays, len(self.cell_segment))
         return arrays["w"]
 
     def state_hash(self, arrays: dict) -> str:
-        """Content hash of a start state: its w, and its internal variables if any."""
-        if self.plasticity is None:
+        """Content hash of a start state: its w, and its internal variables if any (absent
+        arrays: the virgin matrix's)."""
+        virgin = self.internal_arrays_of_virgin()
+        if not virgin:
             return content_hash(arrays["w"])
-        n = self.plasticity.ep_n.x.array.shape     # absent arrays: the virgin matrix
-        plastic = [arrays.get(k, np.zeros(n)) for k in self.plasticity.arrays()]
-        return content_hash(np.concatenate([arrays["w"], *plastic]))
+        internal = [np.asarray(arrays.get(k, v), float).ravel() for k, v in virgin.items()]
+        return content_hash(np.concatenate([arrays["w"], *internal]))
+
+    def internal_arrays_of_virgin(self) -> dict:
+        """The mechanisms' arrays of the virgin matrix (zeros, no links)."""
+        virgin = {}
+        if self.plasticity is not None:
+            n = self.plasticity.ep_n.x.array.shape
+            virgin |= {k: np.zeros(n) for k in self.plasticity.arrays()}
+        if self.links is not None:
+            virgin |= CrossLinks(self.X, self.cell_blocks, 1.0, 1.0, []).arrays()
+        return virgin
 
     def save_fibers(self, path: Path) -> str:
         """The reference data the metrics need (fenics_fiber.metrics.FiberGeometry); returns
@@ -208,7 +243,8 @@ class NetworkModel:
                 "compression_fraction_2Lf": tension_fraction(-N, self.seg_length, region,
                                                              threshold),
                 "force_threshold": float(threshold),
-                **(self.plasticity.measures() if self.plasticity is not None else {})}
+                **(self.plasticity.measures() if self.plasticity is not None else {}),
+                **(self.events.measures() if self.events is not None else {})}
 
     def effects(self) -> dict:
         """The results document's `effects`: what was built for this scene."""
@@ -232,9 +268,17 @@ class NetworkModel:
                     f"{len(self.net.attachment)} ports)" if self.ports else ""),
                 "network": network_statistics(self.net),
                 "metrics": ["max_displacement", "excess_length_2Lf", "tension_fraction_2Lf",
-                            "compression_fraction_2Lf"] + list(PLASTIC_MEASURES
-                                                               if self.plasticity else ()),
-                "mechanisms": ["plasticity"] if self.plasticity is not None else []}
+                            "compression_fraction_2Lf"]
+                           + list(PLASTIC_MEASURES if self.plasticity else ())
+                           + list(LINK_MEASURES if self.links is not None else ()),
+                "mechanisms": self.mechanisms()}
+
+    def mechanisms(self) -> list[str]:
+        """The mechanisms built for this scene."""
+        s = self.scene
+        return [name for name, on in (("plasticity", self.plasticity is not None),
+                                      ("formation", self.links is not None),
+                                      ("rupture", s["mechanisms.rupture"]["enabled"])) if on]
 
 
 def perturbation_test(cont: Continuation, size: float = 1e-4, seed: int = 0) -> float:
@@ -304,7 +348,7 @@ class NetworkProgram:
         t0 = time.perf_counter()
         self.cont = Continuation(self.model.forms, self.model.bcs, self.model.set_load, None,
                                  scene["solver"], comm, on_accept=self.recorder,
-                                 ports=self.model.ports)
+                                 terms=self.model.terms, event_hook=self.model.events)
         self.timing = dict(self.model.timing, compile=time.perf_counter() - t0)
 
     def _xdmf(self, name: str, kept: list) -> BeamXDMF | None:

@@ -6,7 +6,8 @@ its attachment nodes, so F = dW/deps_r = -sum_i f_i . (X_i - c), with f_i the in
 (the reaction) at attachment node i, in EA L_f units (per unit thickness). The probe stiffness
 is the central difference (F(eps + d) - F(eps - d)) / 2d. The second difference of the stored
 energy, (W(eps + d) - 2 W(eps) + W(eps - d)) / d^2, is reported beside it: the two agree to
-O(d^2) on an elastic state. The probe states are certified like any state. They are not
+O(d^2) on an elastic state (the energy is the stored one: of the fibers and of any
+cross-links; the probe has no dead loads). The probe states are certified like any state. They are not
 accepted states, so a mechanism's internal variables are not committed by them, and a probe
 reads the state out without changing it. Unlike the paper's k, the probe stiffness is defined
 on a recovered state with no defects.
@@ -17,10 +18,15 @@ import numpy as np
 
 
 def radial_force(model, cont) -> float:
-    """dW/deps_r at the current state of `cont` (EA L_f units)."""
+    """dW/deps_r at the current state of `cont` (EA L_f units); the reactions include those of
+    cross-links whose ends lie on cells at the inclusion."""
     fint = cont.internal_force()
-    f = fint.array.reshape(-1, 3)[model.attached_blocks, :2]
+    total = fint.array.copy()
     fint.destroy()
+    if model.links is not None and len(model.links):
+        dofs, grad = model.links.gradient(cont.x.array_r)
+        np.add.at(total, dofs.ravel(), grad.ravel())
+    f = total.reshape(-1, 3)[model.attached_blocks, :2]
     return float(-np.sum(f * model.attached_offsets))
 
 
@@ -33,7 +39,7 @@ def probe(model, cont, arrays: dict, eps: float, strain: float) -> dict:
         ok, n, how = cont.relax(target)
         state = cont.certify(target, n, strain, "probe")
         points[name] = {"eps_r": target, "converged": ok, "certified": ok and state.certified,
-                        "stable": ok and bool(state.stable), "energy": state.energy,
+                        "stable": ok and bool(state.stable), "energy": state.potential,
                         "force": radial_force(model, cont), "how": how}
     p, m, s = points["plus"], points["minus"], points["state"]
     return {"eps_r": eps, "strain": strain, "force": s["force"], "energy": s["energy"],

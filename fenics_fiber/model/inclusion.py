@@ -22,6 +22,7 @@ import scipy.linalg
 import scipy.sparse
 import scipy.sparse.linalg
 import ufl
+from petsc4py import PETSc
 from scipy.spatial import cKDTree
 
 from fenics_fiber import compat
@@ -97,3 +98,33 @@ def port_stiffness(net: Network, ratio: float, EA: float, nu: float, comm,
     Z = lu.solve(np.ascontiguousarray(C[:, free].T))
     M = C[:, free] @ Z
     return scipy.linalg.inv(0.5 * (M + M.T))
+
+
+class PortEnergy:
+    """The condensed disk as an energy term (solver/problem.py EnergyTerm):
+    1/2 (q - q_th(lam))^T S (q - q_th(lam)) at the port dofs q."""
+
+    def __init__(self, dofs: np.ndarray, S: np.ndarray, target):
+        """dofs: the (u_x, u_y, theta) dofs of the ports; target(lam): q_th at load lam."""
+        self.dofs, self.S, self.target = dofs, S, target
+
+    def add_residual(self, x, b, lam: float):
+        """b += S (q - q_th)."""
+        b.setValues(self.dofs, self.S @ (x.getValues(self.dofs) - self.target(lam)),
+                    addv=PETSc.InsertMode.ADD_VALUES)
+        b.assemble()
+
+    def add_jacobian(self, x, A, lam: float):
+        """A += S."""
+        A.setOption(PETSc.Mat.Option.NEW_NONZERO_ALLOCATION_ERR, False)
+        A.setValues(self.dofs, self.dofs, self.S, addv=PETSc.InsertMode.ADD_VALUES)
+        A.assemble()
+
+    def pattern(self):
+        """The ports never change."""
+        return None
+
+    def energy(self, x, lam: float) -> float:
+        """The disk's strain energy."""
+        d = x.getValues(self.dofs) - self.target(lam)
+        return float(0.5 * d @ self.S @ d)

@@ -52,13 +52,13 @@ class Continuation:
     and the path (run). States are collected in `states`; counts in `stats`."""
 
     def __init__(self, forms, bcs, set_load, f_ref, opts: dict, comm, form_options=None,
-                 on_accept=None, ports=None, event_hook=None):
+                 on_accept=None, terms=(), event_hook=None):
         self.forms, self.bcs, self.set_load, self.opts, self.comm = forms, bcs, set_load, opts, comm
         self.on_accept = on_accept
         self.event_hook = event_hook      # fenics_fiber.solver.events.EventHook or None
         self.w = forms.w
         self.x = compat.petsc_vec(self.w)
-        self.problem = EquilibriumProblem(forms, bcs, f_ref, ports,
+        self.problem = EquilibriumProblem(forms, bcs, f_ref, terms,
                                    **compat.nonlinear_problem_kwargs(form_options))
         self.newton = dolfinx.nls.petsc.NewtonSolver(comm, self.problem)
         self.newton.convergence_criterion = "incremental"
@@ -90,6 +90,7 @@ class Continuation:
         self.states: list[State] = []
         self.lam = 0.0
         self.serial = comm.size == 1
+        self._pattern = [term.pattern() for term in self.problem.terms]
 
     def begin(self, x: np.ndarray, lam: float, last: State | None = None):
         """Start a new path (a branch) from state x at load lam; states are collected anew.
@@ -98,6 +99,17 @@ class Continuation:
         self.x.array[:] = x
         self.lam = lam
         self.states = [] if last is None else [last]
+        self.terms_changed()
+
+    def terms_changed(self):
+        """After an energy term changed its sparsity (links formed, broken or restored): a
+        fresh Jacobian matrix, so its pattern, and with it the factorisations' ordering and
+        round-off, depend on the current model only and not on its history (a branch
+        recomputed from its start state is then bitwise the same)."""
+        key = [term.pattern() for term in self.problem.terms]
+        if key != self._pattern:
+            compat.replace_newton_matrix(self.newton, self.problem)
+            self._pattern = key
 
     # -- single solves -------------------------------------------------------------------
     def solve_at(self, lam: float) -> tuple[bool, int]:
@@ -240,6 +252,7 @@ class Continuation:
         fint.destroy()
         energy = self.comm.allreduce(dolfinx.fem.assemble_scalar(self._energy_form))
         work = lam * self.f_ref.dot(self.x) if self.f_ref is not None else 0.0
+        stored = sum(term.energy(self.x, lam) for term in p.terms)   # the energy terms'
         neg = min_eig = correction = None
         if self.opts["stability"]:
             self.problem.J(self.x, self.newton.A)
@@ -256,7 +269,7 @@ class Continuation:
         else:
             certified = residual <= self.opts["residual_tol"] * max(scale, 1e-300)
         self.stats.timing["certificate"] += time.perf_counter() - t0
-        return State(load=lam, energy=float(energy), potential=float(energy - work),
+        return State(load=lam, energy=float(energy), potential=float(energy + stored - work),
                      residual=float(residual), residual_scale=float(scale),
                      displacement_error_bound=None if bound is None else float(bound),
                      newton_correction=None if correction is None else float(correction),
@@ -363,7 +376,9 @@ class Continuation:
             if self._retry_shorter(state, path, ctrl, x_conv):
                 continue
             state = self._on_stability_change(state, lam, x_conv, n, how, ctrl, path)
-            state = self._events_at(state, lam, x_conv)
+            state = self._events_at(state, lam, x_conv, ctrl)
+            if state is None:
+                continue
             lam = self._accept(state, path, x_conv, ctrl)
             ctrl.accepted(how, n)
         return self.states
@@ -465,11 +480,21 @@ class Continuation:
         if self.forms.plasticity is not None:
             self.forms.plasticity.commit()
 
-    def _events_at(self, state, lam, x_conv) -> State:
-        """The event hook between converged steps (fenics_fiber.solver.events)."""
+    def _events_at(self, state, lam, x_conv, ctrl) -> State | None:
+        """The event hook between converged steps (fenics_fiber.solver.events); None: the
+        step is to be redone shorter (its events could not be located within it)."""
         if self.event_hook is None:
             return state
-        return handle_events(self, self.event_hook, state, lam, x_conv)
+        continuous = state.how == "newton"     # not the end of a snap or a branch switch
+        out = handle_events(self, self.event_hook, state, lam, x_conv, located=continuous)
+        if out is not None:
+            return out
+        if ctrl.can_cut():
+            self.x.array[:] = x_conv
+            ctrl.cut_back()
+            self.stats.cutbacks += 1
+            return None
+        return handle_events(self, self.event_hook, state, lam, x_conv, located=False)
 
     def _accept(self, state, path, x_conv, ctrl) -> float:
         """Record the state; no extrapolation across a jump to another branch or an event."""

@@ -1,26 +1,43 @@
 """The nonlinear problem dolfinx's NewtonSolver solves: the beam residual plus the terms the
-solvers add (dead loads, the proximal or inertial term, a condensed elastic body)."""
+solvers add (dead loads, the proximal or inertial term) and the model's energy terms (a
+condensed elastic body, cross-links)."""
 from __future__ import annotations
 
 import time
+from typing import Protocol
 
 import dolfinx.fem.petsc
 from petsc4py import PETSc
+
+
+class EnergyTerm(Protocol):
+    """An energy added to the beam's (model/inclusion.py PortEnergy, model/crosslinks.py)."""
+
+    def add_residual(self, x: PETSc.Vec, b: PETSc.Vec, lam: float):
+        """b += the term's gradient at x and load lam (assembled)."""
+
+    def add_jacobian(self, x: PETSc.Vec, A: PETSc.Mat, lam: float):
+        """A += the term's Hessian at x and load lam (assembled)."""
+
+    def energy(self, x: PETSc.Vec, lam: float) -> float:
+        """The term's energy at x and load lam."""
+
+    def pattern(self):
+        """A key of the term's sparsity (the entries it adds to the Jacobian)."""
 
 
 class EquilibriumProblem(dolfinx.fem.petsc.NonlinearProblem):
     """Residual F(w) - lam f_ref + mu D (w - anchor) for dolfinx's NewtonSolver.
 
     The last term is off (mu = 0) except in the proximal iteration (D = identity on free
-    dofs) and in implicit dynamics (D = lumped mass on free dofs). `ports` = (dofs, S, target)
-    adds the linear port energy 1/2 (w[dofs] - target(lam))^T S (w[dofs] - target(lam)) of a
-    condensed elastic body (the compliant inclusion)."""
+    dofs) and in implicit dynamics (D = lumped mass on free dofs). `terms`: EnergyTerms whose
+    gradients and Hessians are added (their energies enter the state's potential)."""
 
-    def __init__(self, forms, bcs, f_ref: PETSc.Vec | None, ports=None, **kwargs):
+    def __init__(self, forms, bcs, f_ref: PETSc.Vec | None, terms=(), **kwargs):
         super().__init__(forms.residual, forms.w, bcs, forms.jacobian, **kwargs)
         self.forms = forms
         self.f_ref = f_ref
-        self.ports = ports
+        self.terms = list(terms)
         self.timing = {"residual": 0.0, "jacobian": 0.0}   # assembly wall seconds
         self.lam = 0.0
         self.mu = 0.0
@@ -41,22 +58,16 @@ class EquilibriumProblem(dolfinx.fem.petsc.NonlinearProblem):
             d.pointwiseMult(d, self.metric)
             b.axpy(self.mu, d)
             d.destroy()
-        if self.ports is not None:
-            dofs, S, target = self.ports
-            b.setValues(dofs, S @ (x.getValues(dofs) - target(self.lam)),
-                        addv=PETSc.InsertMode.ADD_VALUES)
-            b.assemble()
+        for term in self.terms:
+            term.add_residual(x, b, self.lam)
         self.timing["residual"] += time.perf_counter() - t0
 
     def J(self, x, A):
         """Jacobian at x into A (dolfinx's callback)."""
         t0 = time.perf_counter()
         super().J(x, A)
-        if self.ports is not None:
-            dofs, S, _ = self.ports
-            A.setOption(PETSc.Mat.Option.NEW_NONZERO_ALLOCATION_ERR, False)
-            A.setValues(dofs, dofs, S, addv=PETSc.InsertMode.ADD_VALUES)
-            A.assemble()
+        for term in self.terms:
+            term.add_jacobian(x, A, self.lam)
         if self.mu:
             # one work vector: a temporary Vec per Jacobian (metric * mu) leaked ~1 vector of
             # memory per Newton iteration in long dynamic runs

@@ -11,7 +11,7 @@ class State:
     """One accepted equilibrium with its certificate."""
     load: float
     energy: float                 # strain energy
-    potential: float              # strain energy - lam f_ref . w
+    potential: float              # strain energy + energy terms - lam f_ref . w
     residual: float               # undamped static residual norm (free dofs)
     residual_scale: float         # norm of the internal force vector (reactions included)
     displacement_error_bound: float | None   # residual / |lowest eigenvalue| (serial)
