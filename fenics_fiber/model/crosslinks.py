@@ -20,14 +20,9 @@ from __future__ import annotations
 import numpy as np
 from petsc4py import PETSc
 
+from fenics_fiber.model.contact import p2_basis
+
 LINK_ARRAYS = ("link_cells", "link_xi", "link_rest", "link_segments", "linked_pairs")
-
-
-def p2_basis(xi: np.ndarray) -> np.ndarray:
-    """(n, 3) values of the P2 basis at xi in [0, 1], in the order vertex 0, vertex 1,
-    midpoint."""
-    xi = np.asarray(xi, float)
-    return np.stack([(1 - xi) * (1 - 2 * xi), xi * (2 * xi - 1), 4 * xi * (1 - xi)], axis=-1)
 
 
 def _rotate(phi: np.ndarray, d: np.ndarray) -> np.ndarray:
@@ -170,9 +165,16 @@ class CrossLinks:
         A.setOption(PETSc.Mat.Option.NEW_NONZERO_ALLOCATION_ERR, False)
         for dofs, block in zip(self._dofs(self.cells), H):
             free = self.free[dofs]
-            A.setValues(dofs[free], dofs[free], block[np.ix_(free, free)],
-                        addv=PETSc.InsertMode.ADD_VALUES)
+            if free.all():
+                A.setValues(dofs, dofs, block, addv=PETSc.InsertMode.ADD_VALUES)
+            else:
+                A.setValues(dofs[free], dofs[free], block[np.ix_(free, free)],
+                            addv=PETSc.InsertMode.ADD_VALUES)
         A.assemble()
+
+    def penalised_dofs(self) -> np.ndarray:
+        """The dofs of the linked cells."""
+        return self._dofs(self.cells).ravel()
 
     def pattern(self) -> bytes:
         """The linked cell pairs: the entries the links add to the Jacobian."""

@@ -124,6 +124,10 @@ class PortEnergy:
         """The ports never change."""
         return None
 
+    def penalised_dofs(self) -> np.ndarray:
+        """None: the disk is an elastic body of the model, not a penalty."""
+        return np.zeros(0, dtype=np.int32)
+
     def energy(self, x, lam: float) -> float:
         """The disk's strain energy."""
         d = x.getValues(self.dofs) - self.target(lam)

@@ -17,10 +17,13 @@ import math
 
 import numpy as np
 
-from fenics_fiber.model.contact import closest_points, near_cell_pairs
+from fenics_fiber.model.contact import closest_points, near_cell_pairs, segments_distance
 from fenics_fiber.model.crosslinks import CrossLinks
 
 LINK_MEASURES = ("links", "links_formed", "links_broken")
+REACH = 2.0     # x capture distance: pairs this close are candidates (a continuous excess)
+TIE = 1e-9      # x capture distance: closer distances are the same (ties)
+INTERIOR_SAMPLES = (0.2, 0.4, 0.6, 0.8)   # fractions of a step checked for a passing contact
 
 
 class LinkEvents:
@@ -41,56 +44,93 @@ class LinkEvents:
             self.cos_max = math.cos(math.radians(formation["max_angle"]))
         if self.rupture is not None:
             self.critical_force = rupture["critical_force"] * math.pi ** 2 * EI
-        self._eligible = {}              # segment pair key -> may it form (reference test)
+        self._known = np.zeros(0, dtype=np.int64)   # segment pair keys tested so far
+        self._ok = np.zeros(0, dtype=bool)           # ... and whether they may form
 
     # -- formation ------------------------------------------------------------------------
     def _reference_ok(self, sa: np.ndarray, sb: np.ndarray) -> np.ndarray:
-        """May each segment pair (sa < sb) form a link, by the reference geometry?"""
-        m = len(self.segments)
-        keys = sa * m + sb
-        unknown = np.array([k not in self._eligible for k in keys.tolist()], bool)
-        if unknown.any():
-            a, b = self.segments[sa[unknown]], self.segments[sb[unknown]]
+        """May each segment pair (sa < sb) form a link, by the reference geometry? (Cached:
+        sorted keys and their answers.)"""
+        keys = sa * len(self.segments) + sb
+        new = np.setdiff1d(keys, self._known)
+        if new.size:
+            a = self.segments[new // len(self.segments)]
+            b = self.segments[new % len(self.segments)]
             shared = (a[:, :1] == b).any(axis=1) | (a[:, 1:] == b).any(axis=1)
             P = self.nodes
-            d = closest_points(P[a[:, 0]], P[a[:, 1]], P[b[:, 0]], P[b[:, 1]])[0]
+            d = segments_distance(P[a[:, 0]], P[a[:, 1]], P[b[:, 0]], P[b[:, 1]])
             crossing_ok = (d == 0) & (not self.formation["exclude_crossings"])
             ok = ~shared & ((d > self.capture) | crossing_ok)
-            self._eligible.update(zip(keys[unknown].tolist(), ok.tolist()))
-        return np.array([self._eligible[k] for k in keys.tolist()], bool)
+            known, answers = np.concatenate([self._known, new]), np.concatenate([self._ok, ok])
+            order = np.argsort(known)
+            self._known, self._ok = known[order], answers[order]
+        return self._ok[np.searchsorted(self._known, keys)]
 
-    def contacts(self, w: np.ndarray) -> dict:
-        """The formation candidates at state w, one per eligible segment pair within reach:
-        arrays cells (k, 2), xi (k, 2), segments (k, 2), distance, angle_deg (k,)."""
-        links = self.links
-        blocks = links.cell_blocks[:, :2]
-        P = links.X[blocks] + w.reshape(-1, 3)[blocks][..., :2]        # (cells, 2, 2)
-        pairs = near_cell_pairs(P[:, 0], P[:, 1], self.capture)
+    def _nodes(self, w: np.ndarray) -> np.ndarray:
+        """(cells, 3, 2) deformed positions of every cell's nodes."""
+        blocks = self.links.cell_blocks
+        return self.links.X[blocks] + w.reshape(-1, 3)[blocks][..., :2]
+
+    def _candidate_pairs(self, nodes: np.ndarray, reach: float):
+        """Eligible cell pairs whose curves may come closer than `reach`: (cells (k, 2), xi
+        guesses (k, 2), segments (k, 2)), end a on the lower segment."""
+        links, m = self.links, len(self.segments)
+        pairs, xi = near_cell_pairs(nodes, reach)
         seg = self.cell_segment[pairs]
-        pairs = np.where((seg[:, :1] > seg[:, 1:]), pairs[:, ::-1], pairs)
-        seg = np.sort(seg, axis=1)
+        swap = seg[:, 0] > seg[:, 1]
+        pairs, xi, seg = (np.where(swap[:, None], a[:, ::-1], a) for a in (pairs, xi, seg))
         keep = seg[:, 0] != seg[:, 1]
         if len(links.pairs):
-            linked = set((links.pairs[:, 0] * len(self.segments) + links.pairs[:, 1]).tolist())
-            keep &= ~np.isin(seg[:, 0] * len(self.segments) + seg[:, 1], list(linked))
-        pairs, seg = pairs[keep], seg[keep]
-        ok = self._reference_ok(seg[:, 0], seg[:, 1]) if len(seg) else np.zeros(0, bool)
-        pairs, seg = pairs[ok], seg[ok]
-        A, B = P[pairs[:, 0]], P[pairs[:, 1]]
-        _, s, t = closest_points(A[:, 0], A[:, 1], B[:, 0], B[:, 1])
-        xi = np.stack([s, t], axis=1)
-        dist = np.hypot(*links.offsets(w, pairs, xi)[0].T)
-        da, db = A[:, 1] - A[:, 0], B[:, 1] - B[:, 0]
-        cos = np.abs((da * db).sum(axis=1)) / np.maximum(
-            np.hypot(*da.T) * np.hypot(*db.T), 1e-300)
-        near = (dist < self.capture) & (cos >= self.cos_max - 1e-12)
-        order = np.lexsort((dist, seg[:, 1], seg[:, 0]))      # per pair: the closest first
-        order = order[near[order]]
+            keep &= ~np.isin(seg[:, 0] * m + seg[:, 1], links.pairs[:, 0] * m + links.pairs[:, 1])
+        if keep.any():
+            keep[keep] = self._reference_ok(seg[keep, 0], seg[keep, 1])
+        return pairs[keep], xi[keep], seg[keep]
+
+    def _closest(self, w: np.ndarray, nodes: np.ndarray, pairs, xi, seg) -> dict:
+        """The candidates among the cell pairs at state w: one per segment pair (its closest
+        points), within REACH capture distances and max_angle."""
+        gap, sa, sb = closest_points(nodes[pairs[:, 0]], nodes[pairs[:, 1]], xi[:, 0],
+                                     xi[:, 1])
+        # the angle of the cells' chords (the tangents at two closest interior points are
+        # parallel whatever the cells' directions)
+        ta, tb = (nodes[pairs[:, k], 1] - nodes[pairs[:, k], 0] for k in (0, 1))
+        cos = np.abs((ta * tb).sum(axis=1)) / np.maximum(
+            np.hypot(*ta.T) * np.hypot(*tb.T), 1e-300)
+        keep = (gap < REACH * self.capture) & (cos >= self.cos_max - 1e-12)
+        pairs, seg, cos = pairs[keep], seg[keep], cos[keep]
+        xi = np.stack([sa[keep], sb[keep]], axis=1)
+        dist = np.hypot(*self.links.offsets(w, pairs, xi)[0].T)   # as the link will see it
+        order = np.lexsort((dist, seg[:, 1], seg[:, 0]))          # per pair: the closest first
         first = np.unique(seg[order] @ np.array([len(self.segments), 1]), return_index=True)[1]
         pick = order[first]
         return {"cells": pairs[pick], "xi": xi[pick], "segments": seg[pick],
                 "distance": dist[pick],
                 "angle_deg": np.degrees(np.arccos(np.clip(cos[pick], 0.0, 1.0)))}
+
+    def contacts(self, w: np.ndarray) -> dict:
+        """The formation candidates at state w, one per eligible segment pair whose cells
+        come closer than REACH capture distances, at its closest points (model/contact.py):
+        arrays cells (k, 2), xi (k, 2), segments (k, 2), distance, angle_deg (k,)."""
+        nodes = self._nodes(w)
+        return self._closest(w, nodes, *self._candidate_pairs(nodes, REACH * self.capture))
+
+    def interior_excess(self, x_a: np.ndarray, x_b: np.ndarray) -> tuple[float, float]:
+        """The largest formation excess at INTERIOR_SAMPLES states on the straight line from
+        state x_a to x_b, and where (fraction of the way): a pair that comes within the
+        capture distance inside a step and leaves it again. Candidates are the pairs within
+        reach at x_b widened by twice the largest displacement change."""
+        if self.formation is None:
+            return -math.inf, 0.5
+        motion = float(np.abs((x_b - x_a).reshape(-1, 3)[:, :2]).max()) if x_a.size else 0.0
+        pairs, xi, seg = self._candidate_pairs(self._nodes(x_b),
+                                               REACH * self.capture + 2 * motion)
+        best = (-math.inf, 0.5)
+        for t in INTERIOR_SAMPLES:
+            w = (1 - t) * x_a + t * x_b
+            d = self._closest(w, self._nodes(w), pairs, xi, seg)["distance"]
+            if d.size and (self.capture - d.min()) / self.capture > best[0]:
+                best = ((self.capture - d.min()) / self.capture, t)
+        return best
 
     # -- the hook -------------------------------------------------------------------------
     def _candidates(self, w: np.ndarray):
@@ -98,8 +138,11 @@ class LinkEvents:
         best = (-math.inf, None, None)
         if self.formation is not None:
             c = self.contacts(w)
-            if len(c["distance"]):
-                k = int(np.argmin(c["distance"]))      # contacts are ordered by pair
+            if len(c["distance"]):           # the closest pair, also when not yet within;
+                # equal distances (a segment end reaching a node of several segments) are
+                # ties to round-off, broken by the lowest pair (contacts are ordered by pair)
+                near = c["distance"] <= c["distance"].min() + TIE * self.capture
+                k = int(np.flatnonzero(near)[0])
                 best = ((self.capture - c["distance"][k]) / self.capture, "formation",
                         {key: v[k] for key, v in c.items()})
         if self.rupture is not None and len(self.links):

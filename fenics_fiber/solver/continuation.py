@@ -165,8 +165,7 @@ class Continuation:
             curvature = vals[0] if vals.size else 0.0
         else:
             p.J(self.x, A)
-        diag_mean = float(np.mean(np.abs(A.getDiagonal().array[self.free]))) if \
-            self.free.size else 1.0
+        diag_mean = self._stiffness_scale(A)
         floor = max(2.0 * abs(curvature or 0.0), PROXIMAL_FLOOR * diag_mean)
         mu = max(self.opts["proximal_weight"] * diag_mean, floor)
         p.anchor = self.x.copy()
@@ -191,6 +190,15 @@ class Continuation:
                 break
         self.stats.proximal_iterations += total
         return ok, total
+
+    def _stiffness_scale(self, A) -> float:
+        """mean |K_ii| over the free dofs no penalty term touches: the scale of the proximal
+        term (a stiff penalty on a few dofs, e.g. cross-links, would set it otherwise)."""
+        dofs = self.free
+        penalised = [term.penalised_dofs() for term in self.problem.terms]
+        if any(len(d) for d in penalised):
+            dofs = np.setdiff1d(dofs, np.concatenate(penalised))
+        return float(np.mean(np.abs(A.getDiagonal().array[dofs]))) if dofs.size else 1.0
 
     def _proximal_round(self, lam, mu, floor, diag_mean) -> tuple[bool, int, float]:
         """Proximal iterations until w stops moving; returns (ok, Newton iterations, mu)."""

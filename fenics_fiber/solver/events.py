@@ -3,8 +3,9 @@ formation, rupture, plastic updates) act on a continuation path.
 
 After each converged step the continuation asks its hook how far the new state is past the
 hook's criterion (`excess`, > 0: an event is due). If it is, the first load at which the
-criterion is exceeded is located by bisection between the last accepted load and the new one
-(each trial re-solved from the bisection's lower state), the hook changes the model there
+criterion is exceeded is located between the last accepted load and the new one (safeguarded
+regula falsi on the excess; each trial re-solved from the bracket's lower state), the hook
+changes the model there
 (`apply`), the state is re-solved at the same load, and this repeats while the criterion is
 still exceeded (at most MAX_EVENTS_PER_LOAD times). The re-solved state is certified like any
 other (`how` = "event") and every event is listed in the solver's events.
@@ -12,7 +13,9 @@ other (`how` = "event") and every event is listed in the solver's events.
 A trial without an equilibrium means the path is not continuous at the step's resolution
 (e.g. a fold the step stepped over): the continuation then redoes the step shorter, with its
 own fold and snap handling. After a jump (a snap, a branch switch), or at the smallest step,
-the events apply at the state's own load (`located` = false in their records). See
+the events apply at the state's own load (`located` = false in their records). A criterion
+exceeded only inside a step (a contact that comes and goes) is caught by the hook's
+interior_excess on the straight line between the two states, confirmed by a solve. See
 docs/model.md.
 """
 from __future__ import annotations
@@ -35,42 +38,97 @@ class EventHook(Protocol):
     def apply(self, cont) -> dict:
         """Change the model at the current state; returns the event's record ("kind", ...)."""
 
+    def interior_excess(self, x_a, x_b) -> tuple[float, float]:
+        """The largest excess between two states along the straight line joining them, and
+        the fraction of the way where it is (an event the end states do not show)."""
+
+
+def _trial(lo: float, hi: float, f_lo: float, f_hi: float, bisect: bool) -> float:
+    """The next trial load: regula falsi on the excess (f_lo <= 0 < f_hi), or the midpoint."""
+    if bisect or not f_hi > f_lo:
+        return 0.5 * (lo + hi)
+    t = min(max(f_lo / (f_lo - f_hi), 0.01), 0.99)
+    return lo + t * (hi - lo)
+
 
 def locate(cont, hook: EventHook, lam_a: float, x_a, lam_b: float) -> float | None:
     """The load, within hook.tolerance, where the criterion is first exceeded between an
     accepted state (lam_a, x_a; not exceeded) and the current one at lam_b (exceeded).
     Leaves cont at the converged state of the returned load. None (cont back at lam_b's
-    state) when a trial found no equilibrium."""
+    state) when a trial found no equilibrium.
+
+    The Illinois variant of regula falsi on the excess (the retained end's excess is halved
+    when the same end moves twice), with a midpoint step whenever a trial shrank the bracket
+    by less than half, or found no equilibrium: superlinear where the excess is smooth, never
+    slower than bisection by more than a factor 2. A midpoint without an equilibrium ends
+    the search (None)."""
     lo, hi = lam_a, lam_b
     x_lo, x_hi = x_a.copy(), cont.x.array.copy()
     x_b = x_hi.copy()
+    f_hi = hook.excess(cont)
+    cont.x.array[:] = x_lo
+    f_lo = min(hook.excess(cont), 0.0)
     tol = hook.tolerance * max(abs(lam_a), abs(lam_b))
+    side, bisect = 0, False
     while abs(hi - lo) > tol:
-        mid = 0.5 * (lo + hi)
+        width = abs(hi - lo)
+        mid = _trial(lo, hi, f_lo, f_hi, bisect)
         cont.x.array[:] = x_lo
         ok, _ = cont.solve_at(mid)
+        if not ok and not bisect:          # a far trial: the midpoint is nearer x_lo
+            bisect = True
+            continue
         if not ok:
             cont.x.array[:] = x_b
             cont.set_load(lam_b)
             cont.problem.lam = lam_b
             return None
-        if hook.excess(cont) > 0:
-            hi, x_hi = mid, cont.x.array.copy()
+        f = hook.excess(cont)
+        if f > 0:
+            hi, x_hi, f_hi = mid, cont.x.array.copy(), f
+            f_lo *= 0.5 if side == 1 else 1.0
+            side = 1
         else:
-            lo, x_lo = mid, cont.x.array.copy()
+            lo, x_lo, f_lo = mid, cont.x.array.copy(), f
+            f_hi *= 0.5 if side == -1 else 1.0
+            side = -1
+        bisect = not bisect and abs(hi - lo) > 0.5 * width
     cont.x.array[:] = x_hi
     cont.set_load(hi)
     cont.problem.lam = hi
     return hi
 
 
+def _passing_event(cont, hook: EventHook, lam_a: float, x_a, lam_b: float) -> float | None:
+    """A criterion exceeded inside the step only (a contact that comes and goes): the load
+    of a solved state inside the step where it is exceeded (cont left there), or None (cont
+    back at lam_b's state). The hook's interior_excess points to where, from the straight
+    line between the two states; a solve there tells whether it is real."""
+    x_b = cont.x.array.copy()
+    peak, t = hook.interior_excess(x_a, x_b)
+    if peak <= 0:
+        return None
+    lam = lam_a + t * (lam_b - lam_a)
+    cont.x.array[:] = (1 - t) * x_a + t * x_b
+    ok, _ = cont.solve_at(lam)
+    if ok and hook.excess(cont) > 0:
+        return lam
+    cont.x.array[:] = x_b
+    cont.set_load(lam_b)
+    cont.problem.lam = lam_b
+    return None
+
+
 def handle_events(cont, hook: EventHook, state, lam_a: float, x_a, located: bool = True):
     """The state to accept after a converged step at state.load (see the module doc); None
     when the events could not be located within the step. located = False: apply them at
     state.load (after a jump, or at the smallest step)."""
+    lam_b = state.load
     if hook.excess(cont) <= 0:
-        return state
-    load = locate(cont, hook, lam_a, x_a, state.load) if located else state.load
+        lam_b = _passing_event(cont, hook, lam_a, x_a, state.load) if located else None
+        if lam_b is None:
+            return state
+    load = locate(cont, hook, lam_a, x_a, lam_b) if located else lam_b
     if load is None:
         return None
     n = 0

@@ -25,6 +25,9 @@ class EnergyTerm(Protocol):
     def pattern(self):
         """A key of the term's sparsity (the entries it adds to the Jacobian)."""
 
+    def penalised_dofs(self):
+        """The dofs a penalty of the term stiffens (left out of the proximal term's scale)."""
+
 
 class EquilibriumProblem(dolfinx.fem.petsc.NonlinearProblem):
     """Residual F(w) - lam f_ref + mu D (w - anchor) for dolfinx's NewtonSolver.

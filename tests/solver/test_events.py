@@ -22,6 +22,9 @@ class TipThreshold:
     def excess(self, cont):
         return abs(self.model.value("end", "u_y")) - self.limit
 
+    def interior_excess(self, x_a, x_b):
+        return -float("inf"), 0.5      # the deflection grows monotonically along the path
+
     def apply(self, cont):
         self.seen.append((cont.problem.lam, abs(self.model.value("end", "u_y"))))
         if len(self.seen) % self.fires_per_load == 0:
