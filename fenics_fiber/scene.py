@@ -285,6 +285,11 @@ SCHEMA: dict[str, dict[str, Field]] = {
                           0.1, 0.0, 100.0),
         "tension_only": Field(bool, True, "yield in tension only (collagen fibrils slide under "
                               "tension; compression stays elastic)"),
+        "bending": Field(bool, False, "plastic hinges too: the same return mapping on the "
+                         "curvature, in both senses, with yield moment yield_moment EI and "
+                         "hardening H_b = hardening EI"),
+        "yield_moment": _num("bending: M_p / EI, a curvature (1/L_f; 1/length for a single "
+                             "beam)", 1.0, 0.0, 1e6, open_lo=True),
     },
     "mechanisms.formation": {
         "enabled": Field(bool, False, "networks: a rigid cross-link forms where two segments "

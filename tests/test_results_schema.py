@@ -56,6 +56,7 @@ def test_plastic_states_and_beams(tmp_path):
         assert not undocumented(st, "states[]")
     from fenics_fiber.experiment import single_beam
     b = scene.load(SCENES / "cantilever.toml", ["mechanisms.plasticity.enabled=true",
+                                                "mechanisms.plasticity.bending=true",
                                                 "load.unload=true", "output.xdmf=false"])
     beam = single_beam.run(b, tmp_path)
     assert not undocumented(beam["effects"], "results.json")

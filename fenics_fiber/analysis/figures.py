@@ -32,6 +32,26 @@ def _arr(x):
     return np.array([np.nan if v is None else v for v in x], dtype=float)
 
 
+def mechanisms_text(s: dict) -> str:
+    """The mechanisms of a resolved scene and their settings, for a figure's footer ("" when
+    none is on)."""
+    plastic = s.get("mechanisms.plasticity", {})
+    formation = s.get("mechanisms.formation", {})
+    rupture = s.get("mechanisms.rupture", {})
+    out = ""
+    if plastic.get("enabled"):
+        out += (f"; plasticity eps_y {plastic['yield_strain']:g}, H/EA {plastic['hardening']:g}"
+                + (", tension only" if plastic["tension_only"] else ""))
+    if formation.get("enabled"):
+        out += (f"; formation capture {formation['capture_distance']:g} L_f, max angle "
+                f"{formation['max_angle']:g} deg, link stiffness "
+                f"{formation['link_stiffness']:g}"
+                + (", crossings excluded" if formation["exclude_crossings"] else ""))
+    if rupture.get("enabled"):
+        out += f"; rupture of formed links at {rupture['critical_force']:g} Euler loads"
+    return out
+
+
 class Study:
     """A study directory opened for drawing: its study.json (verified), radii, levels and colours."""
     def __init__(self, study_dir: Path):
@@ -68,10 +88,7 @@ class Study:
                               f"{s['dynamics']['time_step']}, ramp {s['dynamics']['ramp_time']},"
                               f" hold {s['dynamics']['hold_time']})"
                               if sol["path"] == "dynamic" else " continuation")
-        plastic = s.get("mechanisms.plasticity", {})
-        mechanisms = (f"; plasticity eps_y {plastic['yield_strain']:g}, H/EA "
-                      f"{plastic['hardening']:g}" + (", tension only" if plastic["tension_only"]
-                                                     else "")) if plastic.get("enabled") else ""
+        mechanisms = mechanisms_text(s)
         load = s["load"]
         program = {"cycles": f"; program cycles ({load.get('cycles')} per level)",
                    "train_sweep": f"; program train_sweep (trained {load.get('cycles')} x at "

@@ -30,7 +30,7 @@ from fenics_fiber.io.xdmf import BeamXDMF
 from fenics_fiber.model import beam
 from fenics_fiber.model.crosslinks import CrossLinks
 from fenics_fiber.model.link_events import LINK_MEASURES, LinkEvents
-from fenics_fiber.model.plasticity import PLASTIC_MEASURES
+from fenics_fiber.model.plasticity import BENDING_MEASURES, PLASTIC_MEASURES
 from fenics_fiber.network.cut import network_label, scene_network
 from fenics_fiber.network.files import save_network
 from fenics_fiber.network.mesh import ATTACHMENT_TAG, mesh_network
@@ -270,6 +270,8 @@ class NetworkModel:
                 "metrics": ["max_displacement", "excess_length_2Lf", "tension_fraction_2Lf",
                             "compression_fraction_2Lf"]
                            + list(PLASTIC_MEASURES if self.plasticity else ())
+                           + list(BENDING_MEASURES if self.plasticity is not None
+                                  and self.plasticity.bending else ())
                            + list(LINK_MEASURES if self.links is not None else ()),
                 "mechanisms": self.mechanisms()}
 

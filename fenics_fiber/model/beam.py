@@ -6,7 +6,8 @@ a = t0 + du/ds and R(theta) the rotation:
   nonlinear (geometrically exact): eps = a.R t0 - 1, gamma = a.R n0,       kappa = theta'
   linearised:                      eps = u'.t0,      gamma = u'.n0 - theta, kappa = theta'
 Strain energy density 1/2 (EA eps^2 + GA gamma^2 + EI kappa^2) per unit reference length
-(the axial part elastoplastic with [mechanisms.plasticity], model/plasticity.py).
+(the axial part, and the bending part if asked for, elastoplastic with
+[mechanisms.plasticity], model/plasticity.py).
 All cell terms use ONE quadrature degree (2 = 2-point Gauss, free of shear/membrane locking
 with P2; mixing degrees triggers an FFCx 0.5 code-generation bug).
 """
@@ -18,7 +19,7 @@ import dolfinx.fem
 import ufl
 
 from fenics_fiber import compat
-from fenics_fiber.model.plasticity import AxialPlasticity
+from fenics_fiber.model.plasticity import FiberPlasticity
 
 
 @dataclass
@@ -33,7 +34,7 @@ class BeamForms:
     axial_force: object       # UFL expression EA*eps
     strains: tuple            # (eps, gamma, kappa) UFL expressions
     dx: object
-    plasticity: AxialPlasticity | None = None   # internal variables, when enabled
+    plasticity: FiberPlasticity | None = None   # internal variables, when enabled
 
 
 def tangent(mesh):
@@ -81,8 +82,8 @@ def build(mesh, material: dict, model: dict, plasticity: dict | None = None) -> 
     eps, gamma, kappa = strains(w, mesh, model["kinematics"])
     plastic = None
     if plasticity is not None and plasticity["enabled"]:
-        plastic = AxialPlasticity(mesh, EA, plasticity, degree)
-        plastic.bind(eps, dx)
+        plastic = FiberPlasticity(mesh, EA, EI, plasticity, degree)
+        plastic.bind(eps, kappa, dx)
         density = plastic.stored_density(eps, GA, gamma, EI, kappa)
         potential = plastic.incremental_density(eps, GA, gamma, EI, kappa) * dx
         axial_force = plastic.axial_force(eps)

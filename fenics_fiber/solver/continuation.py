@@ -493,16 +493,17 @@ class Continuation:
         step is to be redone shorter (its events could not be located within it)."""
         if self.event_hook is None:
             return state
+        t0 = time.perf_counter()
         continuous = state.how == "newton"     # not the end of a snap or a branch switch
         out = handle_events(self, self.event_hook, state, lam, x_conv, located=continuous)
-        if out is not None:
-            return out
-        if ctrl.can_cut():
+        if out is None and ctrl.can_cut():
             self.x.array[:] = x_conv
             ctrl.cut_back()
             self.stats.cutbacks += 1
-            return None
-        return handle_events(self, self.event_hook, state, lam, x_conv, located=False)
+        elif out is None:
+            out = handle_events(self, self.event_hook, state, lam, x_conv, located=False)
+        self.stats.timing["events"] += time.perf_counter() - t0
+        return out
 
     def _accept(self, state, path, x_conv, ctrl) -> float:
         """Record the state; no extrapolation across a jump to another branch or an event."""

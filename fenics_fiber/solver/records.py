@@ -53,7 +53,7 @@ class Stats:
     events: list = field(default_factory=list)
     timing: dict = field(default_factory=lambda: {
         "newton": 0.0, "newton.residual": 0.0, "newton.jacobian": 0.0, "certificate": 0.0,
-        "critical_search": 0.0})
+        "critical_search": 0.0, "events": 0.0})
 
     def summary(self, dofs: int) -> dict:
         """The results document's `solver` entry."""
