@@ -42,7 +42,8 @@ class S:
 
     def path_at(self, level, eps, key="tension_fraction"):
         path = self.levels[round(level, 4)]["recovery_path"]
-        p = min(path, key=lambda p: abs(p["eps_r"] - eps))
+        most = max(p[key]["n"] for p in path)      # the record marks every seed passes
+        p = min((p for p in path if p[key]["n"] == most), key=lambda p: abs(p["eps_r"] - eps))
         return f"{p[key]['mean']:.2f} ± {p[key]['sem']:.2f} (eps_r {p['eps_r']:.2f})"
 
 
