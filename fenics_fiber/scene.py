@@ -56,6 +56,10 @@ def _positive(doc, default, hi=1e6):
     return _num(doc, default, 0.0, hi, open_lo=True)
 
 
+def _event_tolerance(mechanism: str) -> Field:
+    return _num(f"{mechanism}: relative load resolution of a located event", 1e-6, 1e-12, 1e-2)
+
+
 def _choice(doc, default, options):
     return Field(str, default, doc, lambda v: v in options, "one of " + ", ".join(options))
 
@@ -307,8 +311,7 @@ SCHEMA: dict[str, dict[str, Field]] = {
         "link_stiffness": _num("formation: penalty stiffness of a rigid link, k_u = value EA / "
                                "L_f and k_t = value EI / L_f (its slip is force / k_u)", 1e6,
                                1.0, 1e10),
-        "event_tolerance": _num("formation: relative load resolution of a located event", 1e-6,
-                                1e-12, 1e-2),
+        "event_tolerance": _event_tolerance("formation"),
     },
     "mechanisms.rupture": {
         "enabled": Field(bool, False, "networks: a formed cross-link breaks when the force it "
@@ -316,8 +319,7 @@ SCHEMA: dict[str, dict[str, Field]] = {
                          "rupture); needs mechanisms.formation"),
         "critical_force": _num("rupture: breaking force in segment Euler loads pi^2 EI / L_f^2",
                                5.0, 0.0, 1e6, open_lo=True),
-        "event_tolerance": _num("rupture: relative load resolution of a located event", 1e-6,
-                                1e-12, 1e-2),
+        "event_tolerance": _event_tolerance("rupture"),
     },
     "probe": {
         "enabled": Field(bool, False, "networks: probe stiffness of the virgin matrix and of "
