@@ -93,6 +93,15 @@ def _levels_ok(v) -> bool:
 
 
 SUPPORTS = ("clamped", "pinned", "free")
+ORDERS = ("together", "listed", "reversed")
+
+
+def _centers_ok(v) -> bool:
+    pairs = [tuple(c) for c in v if isinstance(c, list)]
+    return (1 <= len(v) <= 20 and len(pairs) == len(v) and len(set(pairs)) == len(v)
+            and all(len(c) == 2 and all(isinstance(x, (int, float)) and not isinstance(x, bool)
+                                        and math.isfinite(x) and abs(x) <= 1e4 for x in c)
+                    for c in pairs))
 
 SCHEMA: dict[str, dict[str, Field]] = {
     "scene": {
@@ -147,6 +156,11 @@ SCHEMA: dict[str, dict[str, Field]] = {
     },
     "inclusion": {
         "diameter": _positive("inclusion diameter D, L_f", 2.0, 200.0),
+        "centers": Field(list, [[0.0, 0.0]], "inclusion centres [x, y], L_f: one, or several "
+                         "inclusions of one diameter and model, each cut and attached by the "
+                         "same rules (a network file's own centres are used when this is left "
+                         "at its default)", _centers_ok,
+                         "a list of 1 to 20 distinct [x, y] pairs of finite numbers"),
         "model": _choice("rigid: attachment nodes follow u = -eps_r (X - c), theta = 0; "
                          "compliant: elastic disk with a thermal eigenstrain, rigid cross-links",
                          "rigid", ("rigid", "compliant")),
@@ -199,6 +213,13 @@ SCHEMA: dict[str, dict[str, Field]] = {
                        2, 1, 100),
         "train_level": _num("contraction, program train_sweep: the training level eps_r", 0.3,
                             0.0, 0.95, open_lo=True),
+        "contract_order": _choice("contraction, several inclusions: together (every inclusion "
+                                  "at eps_r) or one after the other in the order of "
+                                  "inclusion.centers (listed) or the reverse (reversed), each "
+                                  "to the level while those before it hold theirs",
+                                  "together", ORDERS),
+        "recover_order": _choice("contraction, several inclusions: the order of the recovery "
+                                 "from each level, as contract_order", "together", ORDERS),
         "alpha": _num("tip_force: |P| L^2/EI", 1.0, 0.0, 1e4),
         "direction": _vector2("tip_force: direction of the dead tip force", [0.0, -1.0]),
         "ratio": _num("compression: P/P_cr, P_cr the exact critical load of this model", 1.5,
@@ -419,6 +440,7 @@ def _check_consistency(s: dict) -> None:
         if inc["diameter"] <= 2 * net["min_segment"]:
             raise SceneError("inclusion.diameter", "must exceed twice network.min_segment",
                              inc["diameter"])
+        _check_inclusions(s)
     if s["probe"]["enabled"] and not (g["type"] == "network" and s["inclusion"]["model"] ==
                                       "rigid" and s["solver"]["path"] == "static"):
         raise SceneError("probe.enabled", "needs a network with the rigid inclusion on the "
@@ -436,6 +458,33 @@ def _check_consistency(s: dict) -> None:
                          "variables yet")
     if g["type"] == "straight" and sup["start"] == "free" and sup["end"] == "free":
         raise SceneError("supports", "a straight beam free at both ends has no support")
+
+
+def _check_inclusions(s: dict) -> None:
+    """Several inclusions: inside the domain, apart, rigid; orders only with several."""
+    inc, net, load = s["inclusion"], s["network"], s["load"]
+    inc["centers"] = [[float(x) for x in c] for c in inc["centers"]]
+    R, half = 0.5 * inc["diameter"], 0.5 * net["domain_size"]
+    for c in inc["centers"]:
+        if max(abs(c[0]), abs(c[1])) + R > half - 1.0:
+            raise SceneError("inclusion.centers", f"every inclusion must lie 1 L_f or more "
+                             f"inside the {net['domain_size']:g} L_f domain", c)
+    for i, a in enumerate(inc["centers"]):
+        for b in inc["centers"][:i]:
+            if math.dist(a, b) - 2 * R <= 2 * net["min_segment"]:
+                raise SceneError("inclusion.centers", "inclusions must be more than 2 "
+                                 "network.min_segment apart (surface to surface)", [b, a])
+    several = len(inc["centers"]) > 1
+    if several and inc["model"] != "rigid":
+        raise SceneError("inclusion.model", "several inclusions are rigid (the compliant "
+                         "disk is built for one inclusion)", inc["model"])
+    ordered = [k for k in ("contract_order", "recover_order") if load[k] != "together"]
+    if ordered and not several:
+        raise SceneError(f"load.{ordered[0]}", "orders need several inclusion.centers")
+    if ordered and (load["program"] != "contraction_recovery"
+                    or s["solver"]["path"] != "static"):
+        raise SceneError(f"load.{ordered[0]}", "is for the contraction_recovery program on "
+                         "the static path")
 
 
 def _check_link_mechanisms(s: dict) -> None:

@@ -111,6 +111,18 @@ def test_empty_scene_is_refused(tmp_path):
     ("load.train_level=1.5", "load.train_level"),
     (("load.program=cycles", "load.recovery=false"), "load.program"),
     (("load.program=cycles", "solver.path='dynamic'"), "load.program"),
+    ("inclusion.centers=[]", "inclusion.centers"),
+    ("inclusion.centers=[[0, 0], [0, 0]]", "inclusion.centers"),
+    ("inclusion.centers=[[0, nan]]", "inclusion.centers"),
+    ("inclusion.centers=[[0, 0, 0]]", "inclusion.centers"),
+    ("inclusion.centers=[0, 0]", "inclusion.centers"),
+    ("inclusion.centers=[[10.5, 0]]", "inclusion.centers"),          # leaves the domain
+    ("inclusion.centers=[[-1, 0], [1.05, 0]]", "inclusion.centers"),  # overlap
+    (("inclusion.centers=[[-2, 0], [2, 0]]", "inclusion.model='compliant'"), "inclusion.model"),
+    ("load.contract_order=listed", "load.contract_order"),            # one inclusion
+    ("load.recover_order=sideways", "load.recover_order"),
+    (("inclusion.centers=[[-2, 0], [2, 0]]", "load.recover_order=listed",
+      "load.program=cycles"), "load.recover_order"),
 ])
 def test_values_out_of_range(tmp_path, override, key):
     sets = sum((["--set", o] for o in ([override] if isinstance(override, str)

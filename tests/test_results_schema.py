@@ -137,3 +137,23 @@ def test_train_sweep_results(tmp_path):
         assert not undocumented(st, "states[]")
     for r in doc["recoveries"]:
         assert not undocumented(r, "recoveries[] (static)")
+
+
+def test_several_inclusions_results(tmp_path):
+    import subprocess
+    import sys
+    sets = ["network.domain_size=12", "network.seed=2", "load.levels=[0.2]",
+            "load.record_every=0.1", "output.xdmf=false", "load.recover_order=reversed"]
+    p = subprocess.run([sys.executable, "-m", "fenics_fiber.cli", "run",
+                        str(SCENES / "two-inclusions.toml"), *sum((["--set", x] for x in sets), []),
+                        "--out", str(tmp_path)], capture_output=True, text=True, cwd=ROOT)
+    assert p.returncode == 0, p.stderr[-2000:]
+    doc = json.loads((tmp_path / "results.json").read_text())
+    assert all(not undocumented(st, "states[]") for st in doc["states"])
+    assert all({"inclusion_strains", "inclusion_forces"} <= set(st) for st in doc["states"])
+    m = json.loads((tmp_path / "metrics.json").read_text())
+    metrics = (ROOT / "docs" / "metrics.md").read_text()
+    between = m["levels"][0]["contracted"]["between"]["1-2"]
+    for key in ["between", "inclusions", "band", "control", *between["band"],
+                *m["inclusions"][0]]:
+        assert f"`{key}`" in metrics, key

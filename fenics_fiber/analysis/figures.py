@@ -19,7 +19,11 @@ import numpy as np  # noqa: E402
 from matplotlib.collections import LineCollection  # noqa: E402
 
 from fenics_fiber.analysis import metrics as m  # noqa: E402
-from fenics_fiber.analysis.run_metrics import cycle_states  # noqa: E402
+from fenics_fiber.analysis.run_metrics import (  # noqa: E402
+    all_at,
+    cycle_states,
+    inclusion_strains,
+)
 from fenics_fiber.io.files import DamagedFile, load_arrays, read_json, verify  # noqa: E402
 from fenics_fiber.io.results import lookup  # noqa: E402
 from fenics_fiber.io.study_files import read_study  # noqa: E402
@@ -30,6 +34,17 @@ H = tuple(str(h) for h in m.REGIONS)      # region keys of the metrics documents
 
 def _arr(x):
     return np.array([np.nan if v is None else v for v in x], dtype=float)
+
+
+def inclusions_text(s: dict) -> str:
+    """The inclusions of a scene for a figure footer: model, and with several, their centres
+    and the orders of contraction and recovery."""
+    inc, load = s["inclusion"], s["load"]
+    centers = inc.get("centers", [[0.0, 0.0]])
+    if len(centers) == 1:
+        return f"inclusion {inc['model']}"
+    return (f"{len(centers)} {inc['model']} inclusions at {centers} (contracted "
+            f"{load.get('contract_order')}, recovered {load.get('recover_order')})")
 
 
 def mechanisms_text(s: dict) -> str:
@@ -95,7 +110,7 @@ class Study:
                                   f"{load.get('train_level')})"}.get(load.get("program"), "")
         return (f"fenics_fiber {v.get('fenics_fiber', '?')}, dolfinx {v.get('dolfinx', '?')}; "
                 f"{path}{program}; LU {sol['lu']}, rtol {sol['rtol']:g}, displacement_tol "
-                f"{sol['displacement_tol']:g}; inclusion {s['inclusion']['model']}; "
+                f"{sol['displacement_tol']:g}; {inclusions_text(s)}; "
                 f"{s['network']['elements_per_segment']} el/segment, EI {s['material']['EI']:g}"
                 f"{mechanisms}; seeds {d['completed_seeds']}; flagged reported states: {flagged}")
 
@@ -196,16 +211,19 @@ def _cells(geo: m.FiberGeometry, w: np.ndarray):
 
 def _map(st: Study, geo: m.FiberGeometry, entry, state: m.FiberState, values, colours_of,
          title, name, written, extent=4.0, note=""):
-    """Fibers near the inclusion in the state, each coloured by colours_of(its value)."""
+    """Fibers near the inclusions in the state, each coloured by colours_of(its value)."""
     pts = _cells(geo, state.w)
-    c = geo.center
-    keep = (np.abs(pts - c) < extent + geo.radius + 1).all(axis=(1, 2))
+    centers = geo.inclusion_centers()
+    c = centers.mean(axis=0)
+    lim = extent + geo.radius + np.abs(centers - c).max()
+    keep = (np.abs(pts - c) < lim + 1).all(axis=(1, 2))
     fig, ax = plt.subplots(figsize=(4.2, 4.2))
     colours = colours_of(values[geo.cell_segment])
     ax.add_collection(LineCollection(pts[keep], colors=colours[keep], linewidths=0.8))
-    ax.add_patch(plt.Circle(c, geo.radius * (1 - entry["eps_r"]), color="0.85", zorder=0))
-    ax.add_patch(plt.Circle(c, geo.radius + 2.0, fill=False, ls="--", color="0.5", lw=0.6))
-    lim = extent + geo.radius
+    for ci, eps in zip(centers, inclusion_strains(entry)):
+        ax.add_patch(plt.Circle(ci, geo.radius * (1 - eps), color="0.85", zorder=0))
+        ax.add_patch(plt.Circle(ci, geo.radius + 2.0, fill=False, ls="--", color="0.5",
+                                lw=0.6))
     ax.set_xlim(c[0] - lim, c[0] + lim)
     ax.set_ylim(c[1] - lim, c[1] + lim)
     ax.set_aspect("equal")
@@ -242,13 +260,12 @@ def _maps(st: Study, written):
     states, geo, load = _seed_files(st)
     states = cycle_states(states)
     top = max(st.eps)
-    contracted = [s for s in states if s["phase"] == "contraction" and abs(s["eps_r"] - top)
-                  < 1e-9]
+    contracted = [s for s in states if s["phase"] == "contraction" and all_at(s, top)]
     recovered = {}                  # level -> the last state of its recovery, if it reached 0
     for s in states:
         if s["phase"] == "recovery":
             recovered[s["level"]] = s
-    recovered = {k: s for k, s in recovered.items() if abs(s["eps_r"]) < 1e-9}
+    recovered = {k: s for k, s in recovered.items() if all_at(s, 0.0)}
     thr = st.doc["scene"]["metrics"]
 
     def force_map(entry, state, title, name):
@@ -272,10 +289,10 @@ def _maps(st: Study, written):
     reds = plt.get_cmap("Reds")
     for lv_key in sorted({min(recovered), max(recovered)} if recovered else ()):
         rec = recovered[lv_key]
-        c_entry = next((s for s in states if s["phase"] == "contraction"
-                        and abs(s["eps_r"] - lv_key) < 1e-9), None)
-        if c_entry is None:
+        at = [s for s in states if s["phase"] == "contraction" and all_at(s, lv_key)]
+        if not at:
             continue
+        c_entry = at[-1]                    # as the metrics: the last state at the level
         state = load(rec)
         dxi = state.xi - load(c_entry).xi
         vmax = max(float(dxi.max()), ROUND_OFF)
@@ -341,7 +358,46 @@ def draw_all(study_dir: Path) -> list[Path]:
             "Fig. S1d: stiffness during contraction", "figS1d_k", w)
     _size_effect(st, w)
     _programs(st, w)
+    _inclusions(st, w)
     return w
+
+
+def _inclusions(st: Study, written):
+    """Several inclusions: xi in 2 L_f of each inclusion against the level, and the matrix
+    between the first two (order along their line of centres, tension fraction) against the
+    control bands beyond them."""
+    if not st.doc.get("inclusions"):
+        return
+    fig, ax = plt.subplots(figsize=(4.2, 3.2))
+    for k, levels in [(1, st.levels)] + [(i["inclusion"], i["levels"])
+                                         for i in st.doc["inclusions"]]:
+        for phase, key, ls in (("contracted", "psi1", "-"), ("recovered", "psi2", "--")):
+            pts = [(lv["level"], *_scalar(st, lv, f"{phase}.{key}.region_total.2.0"))
+                   for lv in levels if lv.get(phase)]
+            ax.errorbar([p[0] for p in pts], [p[1] for p in pts],
+                        yerr=[p[2] or 0 for p in pts], fmt="o" + ls, ms=3, capsize=2,
+                        label=f"inclusion {k}, {phase}")
+    ax.set_xlabel("$\\epsilon_r$")
+    ax.set_ylabel("$\\xi$ / $L_f$ within 2 $L_f$ of the inclusion")
+    ax.set_title("Several inclusions: defects around each", fontsize=9)
+    ax.legend(fontsize=5)
+    st.save(fig, "inclusions_xi", written)
+    fig, axes = plt.subplots(1, 2, figsize=(7.5, 3.2))
+    for ax, key, label in ((axes[0], "S_axis", "$S$ along the line of centres"),
+                           (axes[1], "tension_fraction", "tension fraction")):
+        for phase, ls in (("contracted", "-"), ("recovered", "--")):
+            for where, colour in (("band", "tab:orange"), ("control", "0.4")):
+                path = f"{phase}.between.1-2.{where}.{key}"
+                pts = [(lv["level"], *_scalar(st, lv, path)) for lv in st.levels
+                       if lv.get(phase) and st.get(lv, path) is not None]
+                ax.errorbar([p[0] for p in pts], [p[1] for p in pts],
+                            yerr=[p[2] or 0 for p in pts], fmt="o" + ls, color=colour, ms=3,
+                            capsize=2, label=f"{where}, {phase}")
+        ax.set_xlabel("$\\epsilon_r$")
+        ax.set_ylabel(label)
+        ax.set_title("Between inclusions 1 and 2 (band) and beyond them (control)", fontsize=9)
+        ax.legend(fontsize=5)
+    st.save(fig, "between_band", written)
 
 
 def _programs(st: Study, written):

@@ -34,9 +34,10 @@ def bin_centres(edges: np.ndarray) -> np.ndarray:
 
 
 def annulus_areas(center, radius: float, half_width: float, edges: np.ndarray,
-                  n_angles: int = 7200) -> np.ndarray:
+                  n_angles: int = 7200, holes=()) -> np.ndarray:
     """Area of each annulus R + edges[j] <= |x - c| < R + edges[j+1], clipped to the square
-    |x|, |y| <= half_width (exact along each of n_angles rays: rho_max(theta) to the edge)."""
+    |x|, |y| <= half_width, less the disks of radius R at the centres `holes` (the other
+    inclusions; exact along each of n_angles rays: rho_max(theta) to the edge)."""
     theta = (np.arange(n_angles) + 0.5) * 2 * np.pi / n_angles
     d = np.stack([np.cos(theta), np.sin(theta)], axis=1)
     c = np.asarray(center, float)
@@ -45,7 +46,23 @@ def annulus_areas(center, radius: float, half_width: float, edges: np.ndarray,
                                                            np.inf))
     rho_max = t.min(axis=1)
     rho = np.minimum(radius + edges[:, None], rho_max[None, :])          # (bins + 1, angles)
-    return 0.5 * (rho[1:] ** 2 - rho[:-1] ** 2).sum(axis=1) * (2 * np.pi / n_angles)
+    area = 0.5 * (rho[1:] ** 2 - rho[:-1] ** 2).sum(axis=1) * (2 * np.pi / n_angles)
+    for h in holes:                 # a hole lies inside the square: its lens areas, exactly
+        lens = disk_overlap(radius + edges, radius, np.hypot(*(np.asarray(h, float) - c)))
+        area -= np.diff(lens)
+    return area
+
+
+def disk_overlap(r1, r2: float, d: float):
+    """Area of the intersection of disks of radii r1 (array) and r2 whose centres are d
+    apart."""
+    r1 = np.asarray(r1, float)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        a = np.arccos(np.clip((d * d + r1 * r1 - r2 * r2) / (2 * d * r1), -1, 1))
+        b = np.arccos(np.clip((d * d + r2 * r2 - r1 * r1) / (2 * d * r2), -1, 1))
+    lens = (r1 * r1 * (a - np.sin(2 * a) / 2) + r2 * r2 * (b - np.sin(2 * b) / 2))
+    return np.where(d >= r1 + r2, 0.0, np.where(d <= np.abs(r1 - r2),
+                                                np.pi * np.minimum(r1, r2) ** 2, lens))
 
 
 def binned_sum(values: np.ndarray, r: np.ndarray, edges: np.ndarray) -> np.ndarray:
@@ -91,6 +108,31 @@ def order_parameter(chord: np.ndarray, midpoint: np.ndarray, center) -> np.ndarr
     dot = (radial * chord).sum(axis=1)
     phi = np.arctan2(cross, dot)
     return np.cos(2 * phi)
+
+
+def band_mask(midpoints: np.ndarray, a, b, radius: float, half_width: float,
+              outside: bool = False) -> np.ndarray:
+    """Segments whose reference midpoints lie in the band between the inclusions at a and b:
+    between their surfaces along the line of centres and within half_width of it. outside:
+    the two mirror bands of the same size beyond a and beyond b (the control)."""
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    d = np.hypot(*(b - a))
+    e = (b - a) / d
+    rel = midpoints - a
+    s = rel @ e
+    across = np.abs(rel[:, 0] * e[1] - rel[:, 1] * e[0]) < half_width
+    if outside:
+        return across & (((s < -radius) & (s > radius - d)) | ((s > d + radius)
+                                                              & (s < 2 * d - radius)))
+    return across & (s > radius) & (s < d - radius)
+
+
+def axis_order(chord: np.ndarray, axis) -> np.ndarray:
+    """cos(2 phi_f), phi_f the angle between the (deformed) chord and a fixed axis: 1 along
+    it, -1 across."""
+    axis = np.asarray(axis, float)
+    cross = axis[0] * chord[:, 1] - axis[1] * chord[:, 0]
+    return np.cos(2 * np.arctan2(cross, chord @ axis))
 
 
 def segment_radius(midpoints: np.ndarray, center, radius: float) -> np.ndarray:
@@ -171,6 +213,11 @@ class FiberGeometry:
     radius: float
     domain_size: float
     fiber_length: float
+    centers: np.ndarray | None = None   # (k, 2) every inclusion when there are several
+
+    def inclusion_centers(self) -> np.ndarray:
+        """(k, 2) every inclusion's centre (the first is the run's `center`)."""
+        return np.atleast_2d(self.center if self.centers is None else self.centers)
 
     @classmethod
     def from_arrays(cls, d: dict) -> "FiberGeometry":

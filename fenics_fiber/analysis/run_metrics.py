@@ -7,6 +7,7 @@ fenics_fiber.metrics and docs/metrics.md.
 """
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -26,20 +27,35 @@ def cycle_states(states: list, cycle: int = 1, stage: str | None = None) -> list
     return [s for s in states if s.get("cycle", 1) == cycle and s.get("stage") == stage]
 
 
+def inclusion_strains(state: dict) -> list:
+    """The strain of every inclusion at a state (one inclusion: its eps_r)."""
+    return state.get("inclusion_strains", [state["eps_r"]])
+
+
+def all_at(state: dict, level: float) -> bool:
+    """Whether every inclusion of the state is at strain `level`."""
+    return all(abs(e - level) < 1e-9 for e in inclusion_strains(state))
+
+
 class RunMetrics:
     """The metrics of one run directory from its verified results, fiber geometry and saved
-    states."""
-    def __init__(self, run_dir: Path):
+    states, around its first inclusion or (several inclusions) around inclusion `inclusion`
+    (an index into the run's centres), the others being holes in the matrix."""
+    def __init__(self, run_dir: Path, inclusion: int = 0):
         self.dir = Path(run_dir)
         self.doc = read_json(self.dir / "results.json", "results")
         if "states" not in self.doc or "files" not in self.doc:
             raise DamagedFile(self.dir / "results.json", "not the results of a network run")
-        self.geo = m.FiberGeometry.from_arrays(load_arrays(
+        geo = m.FiberGeometry.from_arrays(load_arrays(
             self.dir / "fibers.npz", self.doc["files"].get("fibers.npz"), "fiber geometry"))
-        g = self.geo
+        centers = geo.inclusion_centers()
+        self.geo = g = replace(geo, center=centers[inclusion]) if inclusion else geo
+        self.centers, self.holes = centers, np.delete(centers, inclusion, axis=0)
+        self.band = inclusion == 0 and len(centers) > 1     # the between-inclusion metrics
         self.edges = m.bin_edges(R_MAX)
         self.r = m.bin_centres(self.edges)
-        self.areas = m.annulus_areas(g.center, g.radius, 0.5 * g.domain_size, self.edges)
+        self.areas = m.annulus_areas(g.center, g.radius, 0.5 * g.domain_size, self.edges,
+                                     holes=self.holes)
         mp = self.doc["scene"]["metrics"]
         self.threshold = (mp["tension_threshold"], mp["force_floor"])
         self.region = {h: (g.seg_r >= 0) & (g.seg_r < h) for h in REGIONS}
@@ -110,7 +126,8 @@ class RunMetrics:
 
         def inside(x):
             d = np.hypot(*(x - c).T)
-            return (d >= g.radius) & (d < extent)
+            clear = [np.hypot(*(x - h).T) >= g.radius for h in self.holes]
+            return (d >= g.radius) & (d < extent) & np.all(clear, axis=0)
         box = (c[0] - extent, c[0] + extent, c[1] - extent, c[1] + extent)
         return m.heterogeneity(self.ref_points[sel], u_near[sel], inside, box)
 
@@ -125,12 +142,11 @@ class RunMetrics:
         reference = self.doc["states"][0]           # the virgin matrix, eps_r = 0
         ref = self._state(reference)
         out = {"run": str(self.dir), "seed": self.doc["scene"]["network"]["seed"],
-               "regions": list(REGIONS), "r": self.r, "dr": m.DR,
-               "reference": self.describe(ref) | {"flagged": reference["flagged"]},
-               "levels": []}
-        for level in levels:
-            out["levels"].append(self._level(states, level, ref))
-        self._families(out)
+               "regions": list(REGIONS), "r": self.r, "dr": m.DR} | self.around(states, ref)
+        if len(self.centers) > 1:
+            out["inclusions"] = [{"inclusion": k + 1, "center": self.centers[k]}
+                                 | RunMetrics(self.dir, k).around(states, ref)
+                                 for k in range(1, len(self.centers))]
         if sweep:
             out["readout"] = self._readout(levels, ref)
         if load.get("program") == "cycles":
@@ -139,9 +155,48 @@ class RunMetrics:
                 for level in levels]} for k in range(2, load["cycles"] + 1)]
         return out
 
+    def around(self, states: list, ref: m.FiberState) -> dict:
+        """The reference and every level's metrics around this inclusion, with k and chi
+        ratios along the families."""
+        reference = self.doc["states"][0]
+        out = {"reference": self.describe(ref) | {"flagged": reference["flagged"]}
+               | ({"between": self.between(ref, ref)} if self.band else {}),
+               "levels": [self._level(states, level, ref)
+                          for level in sorted(set(self.doc["scene"]["load"]["levels"]))]}
+        self._families(out)
+        return out
+
+    def between(self, st: m.FiberState, ref: m.FiberState) -> dict:
+        """The matrix between each pair of inclusions ("1-2", ...) in the state: the order
+        along the line of centres S_axis, the tension and compression fractions and the
+        defects xi - xi_ref (total, L_f) in the band between their surfaces (half width one
+        radius), and the same in the control (the mirror bands beyond the two)."""
+        g = self.geo
+        chord, _ = st.chords(g)
+        mid = g.X[g.seg_blocks].mean(axis=1)
+        thr = m.force_threshold(st.N, *self.threshold)
+        out = {}
+        for i in range(len(self.centers)):
+            for j in range(i + 1, len(self.centers)):
+                a, b = self.centers[i], self.centers[j]
+                axis = (b - a) / np.hypot(*(b - a))
+                entry = {}
+                for where, outside in (("band", False), ("control", True)):
+                    sel = m.band_mask(mid, a, b, g.radius, g.radius, outside)
+                    entry[where] = {
+                        "segments": int(sel.sum()),
+                        "S_axis": float(m.axis_order(chord[sel], axis).mean())
+                        if sel.any() else None,
+                        "tension_fraction": m.tension_fraction(st.N, g.seg_length, sel, thr),
+                        "compression_fraction": m.tension_fraction(-st.N, g.seg_length, sel,
+                                                                   thr),
+                        "xi": float((st.xi - ref.xi)[sel].sum() / g.fiber_length)}
+                out[f"{i + 1}-{j + 1}"] = entry
+        return out
+
     def _level(self, states, level, ref) -> dict:
-        contracted = [s for s in states if s["phase"] == "contraction"
-                      and abs(s["eps_r"] - level) < 1e-9 and s["level"] in (None, level)]
+        contracted = [s for s in states if s["phase"] == "contraction" and all_at(s, level)
+                      and s["level"] in (None, level)]
         recovery = [s for s in states if s["phase"] == "recovery"
                     and s["level"] is not None and abs(s["level"] - level) < 1e-9]
         row = {"level": level, "contracted": None, "recovered": None, "recovery_path": []}
@@ -152,13 +207,15 @@ class RunMetrics:
         xi1 = c_state.xi - ref.xi
         row["contracted"] = self.describe(c_state) | {
             "psi1": self.defects(xi1), "flagged": c_entry["flagged"]}
-        if not recovery or abs(recovery[-1]["eps_r"]) > 1e-9:
+        if self.band:
+            row["contracted"]["between"] = self.between(c_state, ref)
+        if not recovery or not all_at(recovery[-1], 0.0):
             return row
         for s in recovery:
             st = self._state(s)
             f = self.force_fractions(st, (2.0,))
             row["recovery_path"].append({
-                "eps_r": s["eps_r"], "flagged": s["flagged"],
+                "eps_r": float(np.mean(inclusion_strains(s))), "flagged": s["flagged"],
                 "dpsi_r": self.defects(st.xi - c_state.xi)["region_mean"][2.0],
                 "tension_fraction": f["tension_fraction"][2.0],
                 "compression_fraction": f["compression_fraction"][2.0]})
@@ -169,6 +226,8 @@ class RunMetrics:
             "psi2": self.defects(r_state.xi - ref.xi),
             "chi": {h: self.heterogeneity(u_perm, h) for h in REGIONS},
             "flagged": r_entry["flagged"]}
+        if self.band:
+            row["recovered"]["between"] = self.between(r_state, ref)
         return row
 
     def _readout(self, levels, ref) -> dict:

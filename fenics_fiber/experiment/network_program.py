@@ -18,12 +18,19 @@ import dolfinx.fem.petsc
 import numpy as np
 import ufl
 from mpi4py import MPI
+from petsc4py import PETSc
 
 from fenics_fiber import compat
 from fenics_fiber.analysis.metrics import REGIONS, force_threshold, segment_radius, tension_fraction
 from fenics_fiber.experiment.branch_store import MARK_TOL, BranchStore, content_hash
 from fenics_fiber.experiment.probe import probe
-from fenics_fiber.experiment.programs import cycles, marks, program_tags, train_sweep
+from fenics_fiber.experiment.programs import (
+    cycles,
+    marks,
+    ordered_inclusions,
+    program_tags,
+    train_sweep,
+)
 from fenics_fiber.experiment.records import BranchRecord
 from fenics_fiber.io.files import save_arrays
 from fenics_fiber.io.xdmf import BeamXDMF
@@ -62,11 +69,16 @@ class NetworkModel:
         self.plasticity = self.forms.plasticity
         V = self.forms.V
         self.c = np.asarray(self.net.center)
+        self.centers = self.net.inclusion_centers()
         vt = meshes.fiber_vertices
         attached = vt.indices[vt.values == ATTACHMENT_TAG]
         self.attached_blocks = compat.locate_vertex_dofs(V, attached)
         X = V.tabulate_dof_coordinates()[:, :2]
-        self.attached_offsets = X[self.attached_blocks] - self.c
+        at = X[self.attached_blocks]
+        self.attached_owner = np.argmin(np.abs(np.hypot(
+            *(at[:, None] - self.centers[None]).transpose(2, 0, 1)) - self.net.radius), axis=1)
+        self.attached_offsets = at - self.centers[self.attached_owner]
+        self.drive(range(len(self.centers)))
         self.g = dolfinx.fem.Function(V)
         self.ports = None
         if inc["model"] == "rigid":
@@ -82,6 +94,8 @@ class NetworkModel:
         self._fibers(meshes.fiber_cells, X)
         if inc["model"] == "compliant":
             self._compliant(inc, comm)
+        if len(self.centers) > 1:
+            self._fint_form = compat.form(self.forms.residual)
         self.terms = [self.ports] if self.ports is not None else []
         self.links = self.events = None
         if scene["mechanisms.formation"]["enabled"]:
@@ -117,6 +131,20 @@ class NetworkModel:
         self.ports = PortEnergy(dofs, S, target)
         self.timing["inclusion"] = time.perf_counter() - t0
 
+    def net_forces(self) -> list:
+        """The net force [F_x, F_y] the matrix exerts on each inclusion (EA units): minus the
+        sum of the fibers' (and cross-links') internal forces at its attachment nodes."""
+        fint = dolfinx.fem.petsc.assemble_vector(self._fint_form)
+        fint.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
+        total = fint.array.copy()
+        fint.destroy()
+        if self.links is not None and len(self.links):
+            dofs, grad = self.links.gradient(self.forms.w.x.array)
+            np.add.at(total, dofs.ravel(), grad.ravel())
+        f = total.reshape(-1, 3)[self.attached_blocks, :2]
+        return [(-f[self.attached_owner == k].sum(axis=0)).tolist()
+                for k in range(len(self.centers))]
+
     def _fibers(self, cell_tags, X):
         """Per-segment data: end-node dof blocks, reference midpoint radius, cell -> segment."""
         mesh, V = self.mesh, self.forms.V
@@ -131,7 +159,8 @@ class NetworkModel:
         self.node_block = np.array([vertex_block[index[tuple(x)]] for x in self.net.nodes])
         self.seg_blocks = self.node_block[self.net.segments]             # (m, 2)
         mid = self.net.nodes[self.net.segments].mean(axis=1)
-        self.seg_r = segment_radius(mid, self.c, self.net.radius)      # r_f, Lagrangian
+        self.seg_r = np.min([segment_radius(mid, c, self.net.radius)  # r_f, Lagrangian, to
+                             for c in self.centers], axis=0)          # the nearest inclusion
         order = np.argsort(cell_tags.indices)
         self.cell_segment = cell_tags.values[order] - 1
         V0 = compat.function_space(mesh, "DG", 0)
@@ -146,14 +175,33 @@ class NetworkModel:
         self.seg_length = self.net.lengths()
         self.X = X
 
+    def drive(self, moving, held=None):
+        """Which inclusions follow the load parameter (indices into self.centers); the others
+        hold the strains `held` (one per inclusion; default 0)."""
+        n = len(self.centers)
+        self.moving = np.isin(np.arange(n), list(moving))
+        self.held = np.zeros(n) if held is None else np.asarray(held, float)
+
+    def inclusion_strains(self, eps: float) -> np.ndarray:
+        """The strain of every inclusion at load parameter eps."""
+        return np.where(self.moving, eps, self.held)
+
     def set_load(self, eps: float):
-        """Prescribe the rigid inclusion's displacement u = -eps (X - c), theta = 0 at the
-        attachment dofs."""
+        """Prescribe each rigid inclusion's displacement u = -eps_i (X - c_i), theta = 0 at
+        its attachment dofs (eps_i: inclusion_strains(eps))."""
         a = self.g.x.array
         b = self.attached_blocks
-        a[3 * b] = -eps * self.attached_offsets[:, 0]
-        a[3 * b + 1] = -eps * self.attached_offsets[:, 1]
+        e = self.inclusion_strains(eps)[self.attached_owner]
+        a[3 * b] = -e * self.attached_offsets[:, 0]
+        a[3 * b + 1] = -e * self.attached_offsets[:, 1]
         a[3 * b + 2] = 0.0
+
+    def load_tags(self, eps: float) -> dict:
+        """What a state at load eps records of the inclusions: with several, each one's
+        strain (`inclusion_strains`) and the net force on it (`inclusion_forces`); nothing
+        with one."""
+        return ({"inclusion_strains": self.inclusion_strains(eps).tolist(),
+                 "inclusion_forces": self.net_forces()} if len(self.centers) > 1 else {})
 
     def _per_segment(self, form) -> np.ndarray:
         """Sum over each segment's cells of a DG0-tested cell integral."""
@@ -223,7 +271,8 @@ class NetworkModel:
                     seg_length=self.seg_length, center=self.c,
                     radius=np.float64(self.net.radius),
                     domain_size=np.float64(self.net.domain_size),
-                    fiber_length=np.float64(1.0))
+                    fiber_length=np.float64(1.0),
+                    **({"centers": self.centers} if len(self.centers) > 1 else {}))
 
     def cell_excess_lengths(self) -> np.ndarray:
         """Each cell carries its segment's excess length (XDMF cell data)."""
@@ -257,15 +306,15 @@ class NetworkModel:
                           "contour_length"]
                          + (["axial_force_output"] if s["output"]["xdmf"] else []),
                 "supports": f"{s['network']['boundary']} outer boundary",
-                "loads": ["rigid inclusion: prescribed radial contraction at "
-                          f"{len(self.net.attachment)} attachment nodes"] if not self.ports
+                "loads": [f"rigid inclusion{'s' if len(self.centers) > 1 else ''}: "
+                          "prescribed radial contraction at "
+                          f"{len(self.net.attachment)} attachment nodes"]
+                         if s["inclusion"]["model"] == "rigid"
                          else ["thermal contraction of the elastic inclusion"],
                 "stability": CERTIFICATE_METHOD if s["solver"]["stability"]
                              else "off",
                 "stabilisation": s["solver"]["stabilisation"],
-                "inclusion": s["inclusion"]["model"] + (
-                    f" (stiffness ratio {s['inclusion']['stiffness_ratio']:g}, condensed at "
-                    f"{len(self.net.attachment)} ports)" if self.ports else ""),
+                "inclusion": self._inclusion_text(),
                 "network": network_statistics(self.net),
                 "metrics": ["max_displacement", "excess_length_2Lf", "tension_fraction_2Lf",
                             "compression_fraction_2Lf"]
@@ -274,6 +323,15 @@ class NetworkModel:
                                   and self.plasticity.bending else ())
                            + list(LINK_MEASURES if self.links is not None else ()),
                 "mechanisms": self.mechanisms()}
+
+    def _inclusion_text(self) -> str:
+        """effects.inclusion: the model, and what it was built of."""
+        inc = self.scene["inclusion"]
+        if inc["model"] == "compliant":
+            return (f"compliant (stiffness ratio {inc['stiffness_ratio']:g}, condensed at "
+                    f"{len(self.net.attachment)} ports)")
+        return (f"{len(self.centers)} rigid inclusions at {self.centers.tolist()}"
+                if len(self.centers) > 1 else "rigid")
 
     def mechanisms(self) -> list[str]:
         """The mechanisms built for this scene."""
@@ -317,7 +375,7 @@ class StateRecorder:
         state.extra.update({"phase": self.phase, "eps_r": state.load, "level": self.level,
                             "flagged": not state.stable if state.stable is not None
                             else not state.certified})
-        state.extra.update(self.tags)
+        state.extra.update(self.tags | self.model.load_tags(state.load))
         fibers = self.model.fiber_state()
         state.extra.update(self.model.observables(fibers))
         state.extra.update(self.store.save_state(self.name, self.index, fibers))
@@ -460,6 +518,8 @@ class NetworkProgram:
         program = self.scene["load"]["program"]
         if program == "train_sweep":
             records = train_sweep(self)
+        elif "listed" in self.ordering() or "reversed" in self.ordering():
+            records = ordered_inclusions(self)
         else:
             contraction = self.contract()
             records = [contraction] + [self.recover(level, contraction) for level in
@@ -470,6 +530,10 @@ class NetworkProgram:
         probes = self.probes(records) if self.scene["probe"]["enabled"] else None
         doc = self._document(records, summary, model.effects())
         return doc if probes is None else doc | {"probes": probes}
+
+    def ordering(self) -> tuple[str, str]:
+        """(load.contract_order, load.recover_order)."""
+        return self.scene["load"]["contract_order"], self.scene["load"]["recover_order"]
 
     def probes(self, records: list) -> list[dict]:
         """Probe stiffness (experiment/probe.py) of the virgin matrix and of every recovered

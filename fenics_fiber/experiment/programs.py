@@ -9,11 +9,19 @@ every branch starting from the saved end state of the one before it.
   (train<k>_contraction, train<k>_recovery; states carry stage "train" and `cycle`), then a
   sweep through load.levels in rising order, each contracted from the previous recovered
   state and recovered (sweep_contraction_<level>, sweep_recovery_<level>; stage "sweep").
+- several inclusions one after the other (load.contract_order, load.recover_order): the
+  contraction moves the first inclusion of the order through every level; per level, each
+  next inclusion contracts to the level while the ones before it hold theirs
+  (contraction_inclusion<i>_<level>, i counted from 1 in inclusion.centers); the recovery from
+  a level starts where every inclusion is at the level and recovers them together
+  (recovery_<level>) or one after the other (recovery_inclusion<i>_<level>). States carry
+  `inclusion_strains`.
 """
 from __future__ import annotations
 
 import numpy as np
 
+from fenics_fiber.experiment.branch_store import MARK_TOL
 from fenics_fiber.scene import LEVEL_DECIMALS
 
 PROGRAM_TAGS = ("stage", "cycle")      # what a program's branches and states are tagged with
@@ -79,3 +87,50 @@ def train_sweep(prog) -> list:
             break
         state = prog.store.load_state(made[-1]["states"][-1])
     return out
+
+
+def _order(n: int, how: str) -> list[list[int]]:
+    """The groups of inclusions that move together, in turn: one group of all (together), or
+    one inclusion at a time in the listed or reversed order."""
+    if how == "together":
+        return [list(range(n))]
+    return [[k] for k in (range(n) if how == "listed" else reversed(range(n)))]
+
+
+def ordered_inclusions(prog) -> list:
+    """The contraction_recovery program with load.contract_order and load.recover_order;
+    every record made."""
+    load, model = prog.scene["load"], prog.model
+    n, every = len(model.centers), load["record_every"]
+    up, down = _order(n, load["contract_order"]), _order(n, load["recover_order"])
+    model.drive(up[0])
+    first = prog.contract()
+    records = [first]
+    for level in prog.levels:
+        tag = f"{level:.{LEVEL_DECIMALS}f}"
+        at = [s for s in first["states"] if abs(s["eps_r"] - level) < MARK_TOL]
+        if not at:
+            continue
+        state, done = prog.store.load_state(at[-1]), list(up[0])
+        for group in up[1:]:
+            model.drive(group, [level if k in done else 0.0 for k in range(n)])
+            rec = prog.branch(f"contraction_inclusion{group[0] + 1}_{tag}", "contraction", level,
+                              state, 0.0, marks(0.0, level, every))
+            records.append(rec)
+            if rec["status"] != "complete":
+                break
+            state, done = prog.store.load_state(rec["states"][-1]), done + group
+        if len(done) < n or not load["recovery"]:
+            continue
+        left = set(range(n))
+        for group in down:
+            model.drive(group, [level if k in left else 0.0 for k in range(n)])
+            name = (f"recovery_{tag}" if len(group) == n
+                    else f"recovery_inclusion{group[0] + 1}_{tag}")
+            rec = prog.branch(name, "recovery", level, state, level, marks(level, 0.0, every))
+            records.append(rec)
+            if rec["status"] != "complete":
+                break
+            state, left = prog.store.load_state(rec["states"][-1]), left - set(group)
+    model.drive(range(n))
+    return records

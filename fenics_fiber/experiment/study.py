@@ -225,14 +225,20 @@ def _levels(per_seed: list, levels: list) -> list:
 
 
 def _program_entries(metrics: list, levels: list) -> dict:
-    """The load programs' parts of study.json: `cycles` (per later cycle, its levels) and
-    `readout` (train_sweep: per training cycle and per sweep level, over the seeds)."""
+    """The load programs' parts of study.json: `cycles` (per later cycle, its levels),
+    `inclusions` (several inclusions: the levels around the second, third, ...) and `readout`
+    (train_sweep: per training cycle and per sweep level, over the seeds)."""
     out = {}
     cycles = sorted({c["cycle"] for m in metrics for c in m.get("cycles", [])})
     if cycles:
         out["cycles"] = [{"cycle": k, "levels": _levels(
             [c["levels"] for m in metrics for c in m.get("cycles", []) if c["cycle"] == k],
             levels)} for k in cycles]
+    inclusions = sorted({c["inclusion"] for m in metrics for c in m.get("inclusions", [])})
+    if inclusions:
+        out["inclusions"] = [{"inclusion": k, "levels": _levels(
+            [c["levels"] for m in metrics for c in m.get("inclusions", []) if c["inclusion"] == k],
+            levels)} for k in inclusions]
     readouts = [m["readout"] for m in metrics if "readout" in m]
     if readouts:
         out["readout"] = {part: [

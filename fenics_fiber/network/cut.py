@@ -25,9 +25,12 @@ def scene_network(scene: dict, warn=None) -> Network:
     p, inc = scene["network"], scene["inclusion"]
     if not p["file"]:
         net = lab_network(p) if p["generator"] == "lab" else generate(p)
-        return cut_inclusion(net, inc["diameter"], p["min_segment"])
+        centers = inc["centers"]
+        return cut_inclusion(net, inc["diameter"], p["min_segment"], center=centers[0],
+                             centers=centers if len(centers) > 1 else None)
     path = network_file(scene)
     net = load_network(path)
+    _check_file_centers(net, inc["centers"], path)
     if abs(2 * net.radius - inc["diameter"]) > 1e-9 * inc["diameter"]:
         raise NetworkError("inclusion.diameter", f"{path} has an inclusion of diameter "
                            f"{2 * net.radius:g} L_f, the scene {inc['diameter']:g}; make them "
@@ -40,7 +43,19 @@ def scene_network(scene: dict, warn=None) -> Network:
     if len(net.attachment):
         return replace(net, report=dict(net.report, cut_by="the file (its attachment nodes "
                                         "are used as given)"))
-    return cut_inclusion(net, inc["diameter"], p["min_segment"], center=net.center)
+    return cut_inclusion(net, inc["diameter"], p["min_segment"], center=net.center,
+                         centers=net.centers)
+
+
+def _check_file_centers(net: Network, centers: list, path):
+    """A file's inclusion centres are used; a scene that sets others is refused."""
+    if centers == [[0.0, 0.0]]:              # the default: the file's centres
+        return
+    have = net.inclusion_centers()
+    if have.shape != (len(centers), 2) or not np.allclose(have, centers, atol=1e-9):
+        raise NetworkError("inclusion.centers", f"{path} has inclusion centres "
+                           f"{have.tolist()}, the scene {centers}; make them agree (or leave "
+                           "inclusion.centers at its default to use the file's)")
 
 
 def network_label(scene: dict) -> str:
@@ -51,8 +66,8 @@ def network_label(scene: dict) -> str:
 
 
 def cut_inclusion(net: Network, diameter: float, min_segment: float,
-                  center=(0.0, 0.0)) -> Network:
-    """Apply the inclusion rules and drop clusters not attached to the inclusion.
+                  center=(0.0, 0.0), centers=None) -> Network:
+    """Apply the inclusion rules around each inclusion and drop clusters attached to none.
 
     - a segment with both ends inside the disk is deleted;
     - a segment with exactly one end inside is cut where it meets the circle, and the cut
@@ -62,35 +77,52 @@ def cut_inclusion(net: Network, diameter: float, min_segment: float,
     - a segment with both ends outside stays, even if its chord crosses the disk, and is not
       attached;
     - every connected cluster without an attachment node is removed.
+    `centers` (several inclusions of this diameter, the first being `center`) are cut one
+    after the other, so a segment from one disk into another becomes a fiber joining their
+    circles.
     """
-    c = np.asarray(center, float)
+    disks = np.array(centers if centers else [center], dtype=float)
     R = 0.5 * diameter
-    r = np.hypot(*(net.nodes - c).T)
-    inside = r < R
-    n_in = inside[net.segments].sum(axis=1)
-    keep = net.segments[n_in == 0]
-    crossing = net.segments[n_in == 1]
-    X, cut, attach, snapped = _cut_crossing(net.nodes, crossing, inside, r, c, R, min_segment)
-    E = np.unique(np.sort(np.vstack([keep, cut]), axis=1), axis=0)
-    if attach.size == 0:
-        raise NetworkError("inclusion.diameter",
-                           f"an inclusion of diameter {diameter:g} L_f has no attachment "
-                           "points in this network (no segment crosses its boundary)")
+    X, E = net.nodes, net.segments
+    attach, counts = [], {k: 0 for k in ("removed_inside_segments", "cut_segments",
+                                         "snapped_attachment_nodes", "passing_segments")}
+    for k, c in enumerate(disks):
+        X, E, on_circle, done = _cut_disk(X, E, c, R, min_segment)
+        if on_circle.size == 0:
+            raise NetworkError("inclusion.diameter",
+                               f"an inclusion of diameter {diameter:g} L_f"
+                               + (f" at {c.tolist()}" if len(disks) > 1 else "")
+                               + " has no attachment points in this network (no segment "
+                               "crosses its boundary)")
+        attach.append(on_circle)
+        counts = {key: counts[key] + done[key] for key in counts}
+    attach = np.unique(np.concatenate(attach))
     E, dropped_clusters, dropped_segments = _attached_clusters(E, attach)
     is_attach = np.zeros(len(X), dtype=bool)
     is_attach[attach] = True
     X, E, remap = compact_with_map(X, E)
-    report = dict(net.report)
-    report.update({
-        "removed_inside_segments": int((n_in == 2).sum()),
-        "cut_segments": int(len(crossing)),
-        "snapped_attachment_nodes": snapped,
-        "passing_segments": int(_passing(net.nodes, keep, c, R)),
+    report = dict(net.report) | counts | {
         "dropped_clusters": dropped_clusters,
-        "dropped_cluster_segments": dropped_segments,
-    })
+        "dropped_cluster_segments": dropped_segments}
     return Network(X, E, attachment=_remapped(is_attach, remap), domain_size=net.domain_size,
-                   center=tuple(c), radius=R, report=report)
+                   center=tuple(disks[0]), radius=R, report=report,
+                   centers=tuple(map(tuple, disks.tolist())) if len(disks) > 1 else None)
+
+
+def _cut_disk(nodes, segments, c, R, min_segment):
+    """One disk's cut: (nodes with the cut points appended, the unique sorted segments left,
+    the attachment nodes on this circle, the counts for the report)."""
+    r = np.hypot(*(nodes - c).T)
+    inside = r < R
+    n_in = inside[segments].sum(axis=1)
+    keep = segments[n_in == 0]
+    crossing = segments[n_in == 1]
+    X, cut, attach, snapped = _cut_crossing(nodes, crossing, inside, r, c, R, min_segment)
+    E = np.unique(np.sort(np.vstack([keep, cut]), axis=1), axis=0)
+    return X, E, attach, {"removed_inside_segments": int((n_in == 2).sum()),
+                          "cut_segments": int(len(crossing)),
+                          "snapped_attachment_nodes": snapped,
+                          "passing_segments": int(_passing(nodes, keep, c, R))}
 
 
 def _cut_crossing(nodes, crossing, inside, r, c, R, min_segment):

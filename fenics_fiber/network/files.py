@@ -15,13 +15,15 @@ NETWORK_FORMAT = "fenics_fiber.network/1"
 def save_network(net, path: Path, scene: dict | None = None):
     """Network geometry as JSON (format NETWORK_FORMAT, lengths in L_f):
     {"format", "nodes": [[x, y], ...], "segments": [[i, j], ...] (0-based node indices),
-     "attachment": [i, ...], "inclusion": {"center": [x, y], "radius": R},
+     "attachment": [i, ...], "inclusion": {"center": [x, y], "radius": R, and with several
+     inclusions "centers": [[x, y], ...], the first being "center"},
      "domain_size": S (square centred on the origin), "scene": the [network] table used}.
     Floats are written with repr precision, so load_network returns identical arrays."""
     write_json(path, {
         "format": NETWORK_FORMAT, "nodes": net.nodes.tolist(),
         "segments": net.segments.tolist(), "attachment": net.attachment.tolist(),
-        "inclusion": {"center": list(net.center), "radius": net.radius},
+        "inclusion": {"center": list(net.center), "radius": net.radius}
+        | ({"centers": [list(c) for c in net.centers]} if net.centers else {}),
         "domain_size": net.domain_size, "report": net.report, "scene": scene})
 
 
@@ -69,7 +71,18 @@ def load_network(path: Path):
         raise bad(f"inclusion must have a finite centre [x, y] and radius > 0 (got {inc!r})")
     return Network(nodes, segments.astype(np.int64), attachment=attachment.astype(np.int64),
                    domain_size=float(size), center=center, radius=radius,
-                   report=doc.get("report", {}))
+                   report=doc.get("report", {}), centers=_centers(inc, center, bad))
+
+
+def _centers(inc: dict, center: tuple, bad) -> tuple | None:
+    """The file's several inclusion centres (None: one inclusion), checked."""
+    if "centers" not in inc:
+        return None
+    c = _table(inc["centers"], float, "inclusion.centers", bad)
+    if len(c) < 2 or not np.isfinite(c).all() or tuple(c[0]) != center:
+        raise bad("inclusion.centers must list two or more finite centres [x, y], the first "
+                  "being inclusion.center")
+    return tuple(tuple(float(v) for v in row) for row in c)
 
 
 def _check_geometry(nodes: np.ndarray, segments: np.ndarray, size: float, bad):

@@ -1,8 +1,9 @@
-"""A fiber network: nodes, straight segments, attachment nodes and the inclusion disk.
+"""A fiber network: nodes, straight segments, attachment nodes and the inclusion disks.
 
 Units: lengths in L_f (the mean segment length, the unit). The square domain of side
 `domain_size` is centred on the origin. A "segment" (the paper's fiber) joins two nodes;
-segments that cross in the plane are not connected (quasi-2D).
+segments that cross in the plane are not connected (quasi-2D). Several inclusions have one
+radius; `center` is the first one's, `centers` lists them all (None: one inclusion).
 """
 from __future__ import annotations
 
@@ -31,6 +32,18 @@ class Network:
     center: tuple = (0.0, 0.0)
     radius: float = 1.0                # inclusion radius
     report: dict = field(default_factory=dict)   # what generation / cut / pruning did
+    centers: tuple | None = None       # every inclusion centre when there are several
+
+    def inclusion_centers(self) -> np.ndarray:
+        """(k, 2) the centre of every inclusion, the first being `center`."""
+        return np.array(self.centers if self.centers else [self.center], dtype=float)
+
+    def attachment_owner(self) -> np.ndarray:
+        """The inclusion (index into inclusion_centers) each attachment node sits on: the
+        one whose circle is nearest."""
+        c = self.inclusion_centers()
+        d = np.hypot(*(self.nodes[self.attachment][:, None] - c[None]).transpose(2, 0, 1))
+        return np.argmin(np.abs(d - self.radius), axis=1)
 
     def lengths(self) -> np.ndarray:
         """Reference length of every segment."""

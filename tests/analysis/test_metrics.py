@@ -163,3 +163,33 @@ def test_sampling_reproduces_a_quadratic_field_on_p2_cells():
     ref, deformed = st.chord_angles(geo)
     assert ref == pytest.approx([np.pi / 4, 0.0])
     assert deformed == pytest.approx([np.pi / 4, np.pi / 2])
+
+
+def test_annulus_areas_less_another_inclusion():
+    # unit disks at 0 and at (3, 0): the annulus 1 <= r < 5 around the first contains the
+    # whole second disk (area pi); the annulus 1 <= r < 2 only misses it (touching at r = 2)
+    edges = np.array([0.0, 1.0, 4.0])
+    full = m.annulus_areas((0.0, 0.0), 1.0, 50.0, edges)
+    holed = m.annulus_areas((0.0, 0.0), 1.0, 50.0, edges, holes=[(3.0, 0.0)])
+    assert holed[0] == pytest.approx(full[0], rel=1e-12)
+    assert full[1] - holed[1] == pytest.approx(np.pi, rel=1e-12)
+    # the annulus 1 <= r < 3 holds half the second disk's area less its lens beyond r = 3
+    half = m.annulus_areas((0.0, 0.0), 1.0, 50.0, np.array([0.0, 2.0]), holes=[(3.0, 0.0)])
+    lens = m.disk_overlap(np.array([3.0]), 1.0, 3.0)[0]
+    assert np.pi * 8 - half[0] == pytest.approx(lens, rel=1e-12)
+    # the lens of two unit disks one radius apart: 2 pi / 3 - sqrt(3) / 2
+    assert m.disk_overlap(np.array([1.0]), 1.0, 1.0)[0] == pytest.approx(
+        2 * np.pi / 3 - np.sqrt(3) / 2, rel=1e-14)
+
+
+def test_band_between_two_inclusions_and_its_control():
+    a, b = (-2.0, 0.0), (2.0, 0.0)
+    mid = np.array([[0.0, 0.0], [0.0, 0.9], [0.0, 1.1], [-1.2, 0.0], [-3.5, 0.5], [4.0, 0.0],
+                    [5.5, 0.0]])
+    assert m.band_mask(mid, a, b, 1.0, 1.0).tolist() == [True, True, False, False, False,
+                                                          False, False]
+    assert m.band_mask(mid, a, b, 1.0, 1.0, outside=True).tolist() == [
+        False, False, False, False, True, True, False]
+    chords = np.array([[1.0, 0.0], [0.0, 2.0], [1.0, 1.0]])
+    assert m.axis_order(chords, (1.0, 0.0)) == pytest.approx([1.0, -1.0, 0.0], abs=1e-15)
+    assert m.axis_order(chords, (0.0, 1.0)) == pytest.approx([-1.0, 1.0, 0.0], abs=1e-15)

@@ -57,3 +57,27 @@ def test_no_attachment_is_an_error_naming_the_key():
     with pytest.raises(NetworkError) as err:
         cut_inclusion(n, 2.0, 0.05)
     assert err.value.key == "inclusion.diameter"
+
+
+def test_two_inclusions_a_fiber_between_them_joins_their_circles():
+    # disks at (-2, 0) and (2, 0): 0-1 runs from inside one into the other; 2-3 crosses the
+    # first circle only; 4-5 is outside both and attached to neither (dropped)
+    n = net([[-2, 0.2], [2, 0.2], [-2, -0.5], [-2, -3], [4, 4], [4, 3]],
+            [[0, 1], [2, 3], [4, 5]])
+    out = cut_inclusion(n, 2.0, 0.05, centers=((-2.0, 0.0), (2.0, 0.0)))
+    assert out.centers == ((-2.0, 0.0), (2.0, 0.0)) and out.center == (-2.0, 0.0)
+    assert out.report["cut_segments"] == 3 and out.report["dropped_clusters"] == 1
+    assert len(out.segments) == 2 and len(out.attachment) == 3
+    owner = out.attachment_owner()
+    assert sorted(owner.tolist()) == [0, 0, 1]
+    bridge = [s for s in out.segments if set(s) <= set(out.attachment.tolist())]
+    assert len(bridge) == 1                  # the fiber between the two circles
+    ends = out.nodes[bridge[0]]
+    r = np.hypot(*(ends[:, None] - np.array([[-2, 0], [2, 0]])[None]).transpose(2, 0, 1))
+    assert np.sort(np.abs(r - 1.0).min(axis=1)) == pytest.approx([0, 0], abs=1e-14)
+
+
+def test_each_of_several_inclusions_needs_attachment_points():
+    n = net([[-2, 0], [-4, 0]], [[0, 1]])
+    with pytest.raises(NetworkError, match=r"at \[2.0, 0.0\] has no attachment"):
+        cut_inclusion(n, 2.0, 0.05, centers=((-2.0, 0.0), (2.0, 0.0)))

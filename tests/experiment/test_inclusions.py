@@ -1,0 +1,89 @@
+"""Several inclusions (inclusion.centers): contracted and recovered together or one after the
+other. With the elastic model every order ends at the reference, the free matrix exerts equal
+and opposite net forces on two fixed inclusions, and the metrics come per inclusion and for
+the matrix between them. A two-inclusion network saved and loaded back runs bitwise the same."""
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from conftest import ROOT, SCENES
+
+SETS = ["network.domain_size=12", "network.seed=2", "load.levels=[0.2]",
+        "load.record_every=0.1", "output.xdmf=false"]
+ORDERS = {"together": [], "listed": ["load.contract_order=listed", "load.recover_order=listed"],
+          "reversed": ["load.contract_order=reversed", "load.recover_order=reversed"]}
+
+
+def run(out, *sets):
+    args = [sys.executable, "-m", "fenics_fiber.cli", "run", str(SCENES / "two-inclusions.toml"),
+            *sum((["--set", s] for s in [*SETS, *sets]), []), "--out", str(out)]
+    p = subprocess.run(args, capture_output=True, text=True, cwd=ROOT)
+    assert p.returncode == 0, p.stderr[-2000:]
+    return json.loads((out / "results.json").read_text())
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory):
+    base = tmp_path_factory.mktemp("inclusions")
+    return {name: (base / name, run(base / name, *sets)) for name, sets in ORDERS.items()}
+
+
+def test_branches_of_each_order(runs):
+    names = {k: [b["name"] for b in doc["branches"]] for k, (_, doc) in runs.items()}
+    assert names["together"] == ["contraction", "recovery_0.2000"]
+    assert names["listed"] == ["contraction", "contraction_inclusion2_0.2000",
+                               "recovery_inclusion1_0.2000", "recovery_inclusion2_0.2000"]
+    assert names["reversed"] == ["contraction", "contraction_inclusion1_0.2000",
+                                 "recovery_inclusion2_0.2000", "recovery_inclusion1_0.2000"]
+    strains = [s["inclusion_strains"] for s in runs["listed"][1]["states"]]
+    assert strains[0] == [0.0, 0.0] and [0.2, 0.2] in strains and strains[-1] == [0.0, 0.0]
+    assert [0.2, 0.0] in strains and [0.0, 0.2] in strains       # one at a time, both ways
+    assert all(b["status"] == "complete" for _, doc in runs.values() for b in doc["branches"])
+
+
+def test_every_order_returns_to_the_reference(runs):
+    for out, doc in runs.values():
+        end = doc["states"][-1]
+        assert end["inclusion_strains"] == [0.0, 0.0]
+        assert not end["flagged"] and end["energy"] < 1e-20 and end["max_displacement"] < 1e-9
+
+
+def test_net_forces_on_two_fixed_inclusions_balance(runs):
+    """The matrix is free: its only supports are the two inclusions, so the net forces on
+    them cancel; they are not zero (the fixed centres hold the matrix against each other)."""
+    for _, doc in runs.values():
+        forces = np.array([s["inclusion_forces"] for s in doc["states"]])    # (states, 2, 2)
+        scale = np.abs(forces).max()
+        assert np.abs(forces.sum(axis=1)).max() <= 1e-9 * scale
+    contracted = [s for s in runs["together"][1]["states"] if s["eps_r"] == 0.2][0]
+    assert np.hypot(*contracted["inclusion_forces"][0]) > 1e-6
+
+
+def test_metrics_per_inclusion_and_between(runs):
+    out, _ = runs["together"]
+    m = json.loads((out / "metrics.json").read_text())
+    assert [i["inclusion"] for i in m["inclusions"]] == [2]
+    assert m["inclusions"][0]["center"] == [2.25, 0.0]
+    for lv in [m["levels"][0], m["inclusions"][0]["levels"][0]]:
+        assert lv["contracted"]["psi1"]["region_total"]["2.0"] > 1e-3
+        assert abs(lv["recovered"]["psi2"]["region_total"]["2.0"]) < 1e-9
+    between = m["levels"][0]["contracted"]["between"]["1-2"]
+    assert between["band"]["segments"] > 0 and between["control"]["segments"] > 0
+    assert between["band"]["xi"] > 0
+    assert m["reference"]["between"]["1-2"]["band"]["xi"] == 0.0
+
+
+def test_a_saved_two_inclusion_network_runs_bitwise_the_same(runs, tmp_path):
+    out, doc = runs["together"]
+    loaded = run(tmp_path / "loaded", f"network.file='{out / 'network.geom.json'}'")
+    assert [s["state_sha256"] for s in loaded["states"]] == \
+        [s["state_sha256"] for s in doc["states"]]
+    p = subprocess.run([sys.executable, "-m", "fenics_fiber.cli", "run",
+                        str(SCENES / "two-inclusions.toml"),
+                        *sum((["--set", s] for s in SETS), []), "--set",
+                        f"network.file='{out / 'network.geom.json'}'", "--set",
+                        "inclusion.centers=[[-2.0, 0.0], [2.25, 0.0]]", "--out",
+                        str(tmp_path / "conflict")], capture_output=True, text=True, cwd=ROOT)
+    assert p.returncode == 2 and "inclusion.centers" in p.stderr and "Traceback" not in p.stderr
