@@ -161,6 +161,13 @@ SCHEMA: dict[str, dict[str, Field]] = {
                          "same rules (a network file's own centres are used when this is left "
                          "at its default)", _centers_ok,
                          "a list of 1 to 20 distinct [x, y] pairs of finite numbers"),
+        "strain_ratios": Field(list, [], "several inclusions: each one's strain as a "
+                               "fraction of eps_r (its own level program: 0 = a passive "
+                               "inclusion that holds its shape); empty: all 1",
+                               lambda v: len(v) <= 20 and all(
+                                   isinstance(x, (int, float)) and not isinstance(x, bool)
+                                   and 0 <= x <= 1 for x in v),
+                               "a list of numbers in [0, 1], one per inclusion centre"),
         "model": _choice("rigid: attachment nodes follow u = -eps_r (X - c), theta = 0; "
                          "compliant: elastic disk with a thermal eigenstrain, rigid cross-links",
                          "rigid", ("rigid", "compliant")),
@@ -478,6 +485,11 @@ def _check_inclusions(s: dict) -> None:
     if several and inc["model"] != "rigid":
         raise SceneError("inclusion.model", "several inclusions are rigid (the compliant "
                          "disk is built for one inclusion)", inc["model"])
+    ratios = inc["strain_ratios"]
+    if ratios and (len(ratios) != len(inc["centers"]) or not several or max(ratios) == 0):
+        raise SceneError("inclusion.strain_ratios", "needs several inclusions: one ratio per "
+                         "inclusion.centers entry, not all 0", ratios)
+    inc["strain_ratios"] = [float(x) for x in ratios]
     ordered = [k for k in ("contract_order", "recover_order") if load[k] != "together"]
     if ordered and not several:
         raise SceneError(f"load.{ordered[0]}", "orders need several inclusion.centers")

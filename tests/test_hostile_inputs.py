@@ -120,6 +120,9 @@ def test_empty_scene_is_refused(tmp_path):
     ("inclusion.centers=[[-1, 0], [1.05, 0]]", "inclusion.centers"),  # overlap
     (("inclusion.centers=[[-2, 0], [2, 0]]", "inclusion.model='compliant'"), "inclusion.model"),
     ("load.contract_order=listed", "load.contract_order"),            # one inclusion
+    ("inclusion.strain_ratios=[1, 0]", "inclusion.strain_ratios"),     # one inclusion
+    (("inclusion.centers=[[-2, 0], [2, 0]]", "inclusion.strain_ratios=[1.5, 1]"),
+     "inclusion.strain_ratios"),
     ("load.recover_order=sideways", "load.recover_order"),
     (("inclusion.centers=[[-2, 0], [2, 0]]", "load.recover_order=listed",
       "load.program=cycles"), "load.recover_order"),

@@ -260,7 +260,8 @@ def _maps(st: Study, written):
     states, geo, load = _seed_files(st)
     states = cycle_states(states)
     top = max(st.eps)
-    contracted = [s for s in states if s["phase"] == "contraction" and all_at(s, top)]
+    scene = st.doc["scene"]
+    contracted = [s for s in states if s["phase"] == "contraction" and all_at(s, top, scene)]
     recovered = {}                  # level -> the last state of its recovery, if it reached 0
     for s in states:
         if s["phase"] == "recovery":
@@ -289,7 +290,8 @@ def _maps(st: Study, written):
     reds = plt.get_cmap("Reds")
     for lv_key in sorted({min(recovered), max(recovered)} if recovered else ()):
         rec = recovered[lv_key]
-        at = [s for s in states if s["phase"] == "contraction" and all_at(s, lv_key)]
+        at = [s for s in states if s["phase"] == "contraction"
+              and all_at(s, lv_key, scene)]
         if not at:
             continue
         c_entry = at[-1]                    # as the metrics: the last state at the level

@@ -32,9 +32,13 @@ def inclusion_strains(state: dict) -> list:
     return state.get("inclusion_strains", [state["eps_r"]])
 
 
-def all_at(state: dict, level: float) -> bool:
-    """Whether every inclusion of the state is at strain `level`."""
-    return all(abs(e - level) < 1e-9 for e in inclusion_strains(state))
+def all_at(state: dict, level: float, scene: dict | None = None) -> bool:
+    """Whether every inclusion of the state is at its strain of `level`: the level times
+    the scene's inclusion.strain_ratios (none given: the level)."""
+    ratios = (scene or {}).get("inclusion", {}).get("strain_ratios") or []
+    strains = inclusion_strains(state)
+    return all(abs(e - level * (ratios[i] if ratios else 1.0)) < 1e-9
+               for i, e in enumerate(strains))
 
 
 class RunMetrics:
@@ -195,7 +199,8 @@ class RunMetrics:
         return out
 
     def _level(self, states, level, ref) -> dict:
-        contracted = [s for s in states if s["phase"] == "contraction" and all_at(s, level)
+        contracted = [s for s in states if s["phase"] == "contraction"
+                      and all_at(s, level, self.doc["scene"])
                       and s["level"] in (None, level)]
         recovery = [s for s in states if s["phase"] == "recovery"
                     and s["level"] is not None and abs(s["level"] - level) < 1e-9]

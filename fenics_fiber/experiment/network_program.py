@@ -78,6 +78,7 @@ class NetworkModel:
         self.attached_owner = np.argmin(np.abs(np.hypot(
             *(at[:, None] - self.centers[None]).transpose(2, 0, 1)) - self.net.radius), axis=1)
         self.attached_offsets = at - self.centers[self.attached_owner]
+        self.ratios = np.array(inc["strain_ratios"] or [1.0] * len(self.centers))
         self.drive(range(len(self.centers)))
         self.g = dolfinx.fem.Function(V)
         self.ports = None
@@ -177,14 +178,15 @@ class NetworkModel:
 
     def drive(self, moving, held=None):
         """Which inclusions follow the load parameter (indices into self.centers); the others
-        hold the strains `held` (one per inclusion; default 0)."""
+        hold the load parameter `held` (one per inclusion; default 0)."""
         n = len(self.centers)
         self.moving = np.isin(np.arange(n), list(moving))
         self.held = np.zeros(n) if held is None else np.asarray(held, float)
 
     def inclusion_strains(self, eps: float) -> np.ndarray:
-        """The strain of every inclusion at load parameter eps."""
-        return np.where(self.moving, eps, self.held)
+        """The strain of every inclusion at load parameter eps: its strain ratio times eps
+        (moving) or times its held value."""
+        return self.ratios * np.where(self.moving, eps, self.held)
 
     def set_load(self, eps: float):
         """Prescribe each rigid inclusion's displacement u = -eps_i (X - c_i), theta = 0 at

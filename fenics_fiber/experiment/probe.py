@@ -3,7 +3,8 @@ a recorded state, from two extra solves at eps_r +- probe.strain started at that
 
 The radial force is the work conjugate of eps_r. The inclusion prescribes u = -eps_r (X - c) at
 its attachment nodes, so F = dW/deps_r = -sum_i f_i . (X_i - c), with f_i the internal force
-(the reaction) at attachment node i, in EA L_f units (per unit thickness). The probe stiffness
+(the reaction) at attachment node i, in EA L_f units (per unit thickness); with several
+inclusions, X_i - c_i of its own inclusion times its strain ratio. The probe stiffness
 is the central difference (F(eps + d) - F(eps - d)) / 2d. The second difference of the stored
 energy, (W(eps + d) - 2 W(eps) + W(eps - d)) / d^2, is reported beside it: the two agree to
 O(d^2) on an elastic state (the energy is the stored one: of the fibers and of any
@@ -27,7 +28,8 @@ def radial_force(model, cont) -> float:
         dofs, grad = model.links.gradient(cont.x.array_r)
         np.add.at(total, dofs.ravel(), grad.ravel())
     f = total.reshape(-1, 3)[model.attached_blocks, :2]
-    return float(-np.sum(f * model.attached_offsets))
+    rate = model.ratios[model.attached_owner, None] * model.attached_offsets   # -du/deps
+    return float(-np.sum(f * rate))
 
 
 def probe(model, cont, arrays: dict, eps: float, strain: float) -> dict:

@@ -87,3 +87,14 @@ def test_a_saved_two_inclusion_network_runs_bitwise_the_same(runs, tmp_path):
                         "inclusion.centers=[[-2.0, 0.0], [2.25, 0.0]]", "--out",
                         str(tmp_path / "conflict")], capture_output=True, text=True, cwd=ROOT)
     assert p.returncode == 2 and "inclusion.centers" in p.stderr and "Traceback" not in p.stderr
+
+
+def test_a_passive_inclusion_holds_its_shape(tmp_path):
+    """strain_ratios [1, 0]: the second inclusion does not contract; the metrics take the
+    contracted state where the first is at the level and the second at 0."""
+    doc = run(tmp_path / "passive", "inclusion.strain_ratios=[1, 0]")
+    strains = {tuple(s["inclusion_strains"]) for s in doc["states"]}
+    assert strains == {(0.0, 0.0), (0.1, 0.0), (0.2, 0.0)}
+    m = json.loads((tmp_path / "passive" / "metrics.json").read_text())
+    assert m["levels"][0]["contracted"]["psi1"]["region_total"]["2.0"] > 1e-3
+    assert m["levels"][0]["recovered"] is not None

@@ -92,6 +92,10 @@ def test_defects_of_a_file_are_named(tmp_path):
         (dict(domain_size=10.0), "outside the 10 L_f square"),
         (dict(nodes=nodes[:5] + [nodes[3]] + nodes[6:]), "duplicated node"),
         (dict(segments=doc["segments"] + [doc["segments"][7][::-1]]), "listed twice"),
+        (dict(inclusion=doc["inclusion"] | {"centers": [[0.0, 0.0]]}), "two or more"),
+        (dict(inclusion=doc["inclusion"] | {"centers": [[1.0, 0.0], [0.0, 0.0]]}),
+         "the first being inclusion.center"),
+        (dict(inclusion=doc["inclusion"] | {"centers": "here"}), "pairs"),
     ]
     for changes, words in cases:
         with pytest.raises(NetworkError, match=words):
