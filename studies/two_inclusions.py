@@ -75,7 +75,11 @@ def _net_force(study: Path, seed: int, level: float) -> float:
 
 
 def _stat(values) -> dict:
-    v = np.asarray(values, float)
+    """Mean, standard error and count of the finite values (None: a band without segments)."""
+    v = np.array([np.nan if x is None else x for x in values], float)
+    v = v[np.isfinite(v)]
+    if not len(v):
+        return {"mean": None, "sem": None, "n": 0}
     return {"mean": float(v.mean()), "sem": float(v.std(ddof=1) / np.sqrt(len(v)))
             if len(v) > 1 else 0.0, "n": int(len(v))}
 
@@ -120,13 +124,17 @@ def compare(out: Path, d: float, case: str, level: float) -> dict | None:
     return row
 
 
-def _f(s: dict) -> str:
-    return f"{s['mean']:.3g} ± {s['sem']:.2g}"
+def _f(s: dict, seeds: int = 0) -> str:
+    """mean ± sem, with the count where fewer seeds than `seeds` have a value."""
+    if s["n"] == 0:
+        return "-"
+    return f"{s['mean']:.3g} ± {s['sem']:.2g}" + (f" (n {s['n']})" if s["n"] < seeds else "")
 
 
 def table(out: Path):
     rows = [r for d in DISTANCES for case in CASES for level in (0.3, 0.6)
-            if (out / f"d{d:g}_{case}" / "study.json").exists()
+            if all((out / f"d{d:g}_{k}" / "study.json").exists()
+                   for k in (case, "alone1", "alone2"))
             and (r := compare(out, d, case, level)) is not None]
     (out / "table.json").write_text(json.dumps(rows, indent=1))
     print("| d | case | level | seeds | xi(2) incl. 1 − alone | xi(2) incl. 2 − alone | "
@@ -137,12 +145,13 @@ def table(out: Path):
         c1, c2 = r.get("inclusion1_contracted"), r.get("inclusion2_contracted")
         b, ref = r.get("between_contracted"), r["between_reference"]
         rec = [r.get(f"inclusion{k}_recovered") for k in (1, 2)]
-        print(f"| {r['distance']:g} | {r['case']} | {r['level']:.0%} | {len(r['seeds'])} | "
+        n = len(r["seeds"])
+        print(f"| {r['distance']:g} | {r['case']} | {r['level']:.0%} | {n} | "
               f"{_f(c1['xi_difference'])} | {_f(c2['xi_difference'])} | "
               f"{c1['xi_alone']['mean']:.3g}, {c2['xi_alone']['mean']:.3g} | "
-              f"{ref['band_S_axis']['mean']:.3g} / {ref['control_S_axis']['mean']:.3g} | "
-              f"{_f(b['band_S_axis'])} / {_f(b['control_S_axis'])} | "
-              f"{_f(b['band_tension_fraction'])} / {_f(b['control_tension_fraction'])} | "
+              f"{_f(ref['band_S_axis'], n)} / {_f(ref['control_S_axis'], n)} | "
+              f"{_f(b['band_S_axis'], n)} / {_f(b['control_S_axis'], n)} | "
+              f"{_f(b['band_tension_fraction'], n)} / {_f(b['control_tension_fraction'], n)} | "
               f"{_f(r['net_force_inclusion2'])} | "
               + ", ".join(_f(x["xi_difference"]) if x else "-" for x in rec) + " |")
 
