@@ -157,10 +157,16 @@ SCHEMA: dict[str, dict[str, Field]] = {
     "inclusion": {
         "diameter": _positive("inclusion diameter D, L_f", 2.0, 200.0),
         "centers": Field(list, [[0.0, 0.0]], "inclusion centres [x, y], L_f: one, or several "
-                         "inclusions of one diameter and model, each cut and attached by the "
-                         "same rules (a network file's own centres are used when this is left "
+                         "rigid inclusions (of inclusion.diameter, or of inclusion.diameters), "
+                         "each cut and attached by the same rules (a network file's own centres are used when this is left "
                          "at its default)", _centers_ok,
                          "a list of 1 to 20 distinct [x, y] pairs of finite numbers"),
+        "diameters": Field(list, [], "several inclusions: each one's diameter, L_f (empty: "
+                           "all inclusion.diameter)",
+                           lambda v: len(v) <= 20 and all(
+                               isinstance(x, (int, float)) and not isinstance(x, bool)
+                               and math.isfinite(x) and 0 < x <= 200 for x in v),
+                           "a list of numbers in (0, 200], one per inclusion centre"),
         "strain_ratios": Field(list, [], "several inclusions: each one's strain as a "
                                "fraction of eps_r (its own level program: 0 = a passive "
                                "inclusion that holds its shape); empty: all 1",
@@ -471,17 +477,27 @@ def _check_inclusions(s: dict) -> None:
     """Several inclusions: inside the domain, apart, rigid; orders only with several."""
     inc, net, load = s["inclusion"], s["network"], s["load"]
     inc["centers"] = [[float(x) for x in c] for c in inc["centers"]]
-    R, half = 0.5 * inc["diameter"], 0.5 * net["domain_size"]
-    for c in inc["centers"]:
+    several = len(inc["centers"]) > 1
+    sizes = inc["diameters"]
+    if sizes and (len(sizes) != len(inc["centers"]) or not several):
+        raise SceneError("inclusion.diameters", "needs several inclusions: one diameter per "
+                         "inclusion.centers entry", sizes)
+    for d in sizes:
+        if not (2 * net["min_segment"] < d < 0.5 * net["domain_size"]):
+            raise SceneError("inclusion.diameters", "each must exceed twice "
+                             "network.min_segment and be smaller than half the domain", d)
+    inc["diameters"] = [float(d) for d in sizes]
+    radii = [0.5 * d for d in sizes] or [0.5 * inc["diameter"]] * len(inc["centers"])
+    half = 0.5 * net["domain_size"]
+    for c, R in zip(inc["centers"], radii):
         if max(abs(c[0]), abs(c[1])) + R > half - 1.0:
             raise SceneError("inclusion.centers", f"every inclusion must lie 1 L_f or more "
                              f"inside the {net['domain_size']:g} L_f domain", c)
-    for i, a in enumerate(inc["centers"]):
-        for b in inc["centers"][:i]:
-            if math.dist(a, b) - 2 * R <= 2 * net["min_segment"]:
+    for i, (a, ra) in enumerate(zip(inc["centers"], radii)):
+        for b, rb in zip(inc["centers"][:i], radii):
+            if math.dist(a, b) - ra - rb <= 2 * net["min_segment"]:
                 raise SceneError("inclusion.centers", "inclusions must be more than 2 "
                                  "network.min_segment apart (surface to surface)", [b, a])
-    several = len(inc["centers"]) > 1
     if several and inc["model"] != "rigid":
         raise SceneError("inclusion.model", "several inclusions are rigid (the compliant "
                          "disk is built for one inclusion)", inc["model"])

@@ -121,6 +121,13 @@ def test_empty_scene_is_refused(tmp_path):
     (("inclusion.centers=[[-2, 0], [2, 0]]", "inclusion.model='compliant'"), "inclusion.model"),
     ("load.contract_order=listed", "load.contract_order"),            # one inclusion
     ("inclusion.strain_ratios=[1, 0]", "inclusion.strain_ratios"),     # one inclusion
+    ("inclusion.diameters=[2, 1]", "inclusion.diameters"),             # one inclusion
+    (("inclusion.centers=[[-3, 0], [3, 0]]", "inclusion.diameters=[2, 0]"),
+     "inclusion.diameters"),
+    (("inclusion.centers=[[-3, 0], [3, 0]]", "inclusion.diameters=[2, 2, 2]"),
+     "inclusion.diameters"),
+    (("inclusion.centers=[[-3, 0], [3, 0]]", "inclusion.diameters=[2, 9.9]"),
+     "inclusion.centers"),                                            # they overlap
     (("inclusion.centers=[[-2, 0], [2, 0]]", "inclusion.strain_ratios=[1.5, 1]"),
      "inclusion.strain_ratios"),
     ("load.recover_order=sideways", "load.recover_order"),

@@ -213,17 +213,16 @@ def _map(st: Study, geo: m.FiberGeometry, entry, state: m.FiberState, values, co
          title, name, written, extent=4.0, note=""):
     """Fibers near the inclusions in the state, each coloured by colours_of(its value)."""
     pts = _cells(geo, state.w)
-    centers = geo.inclusion_centers()
+    centers, radii = geo.inclusion_centers(), geo.inclusion_radii()
     c = centers.mean(axis=0)
-    lim = extent + geo.radius + np.abs(centers - c).max()
+    lim = extent + radii.max() + np.abs(centers - c).max()
     keep = (np.abs(pts - c) < lim + 1).all(axis=(1, 2))
     fig, ax = plt.subplots(figsize=(4.2, 4.2))
     colours = colours_of(values[geo.cell_segment])
     ax.add_collection(LineCollection(pts[keep], colors=colours[keep], linewidths=0.8))
-    for ci, eps in zip(centers, inclusion_strains(entry)):
-        ax.add_patch(plt.Circle(ci, geo.radius * (1 - eps), color="0.85", zorder=0))
-        ax.add_patch(plt.Circle(ci, geo.radius + 2.0, fill=False, ls="--", color="0.5",
-                                lw=0.6))
+    for ci, R, eps in zip(centers, radii, inclusion_strains(entry)):
+        ax.add_patch(plt.Circle(ci, R * (1 - eps), color="0.85", zorder=0))
+        ax.add_patch(plt.Circle(ci, R + 2.0, fill=False, ls="--", color="0.5", lw=0.6))
     ax.set_xlim(c[0] - lim, c[0] + lim)
     ax.set_ylim(c[1] - lim, c[1] + lim)
     ax.set_aspect("equal")

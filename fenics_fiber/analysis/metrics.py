@@ -36,8 +36,9 @@ def bin_centres(edges: np.ndarray) -> np.ndarray:
 def annulus_areas(center, radius: float, half_width: float, edges: np.ndarray,
                   n_angles: int = 7200, holes=()) -> np.ndarray:
     """Area of each annulus R + edges[j] <= |x - c| < R + edges[j+1], clipped to the square
-    |x|, |y| <= half_width, less the disks of radius R at the centres `holes` (the other
-    inclusions; exact along each of n_angles rays: rho_max(theta) to the edge)."""
+    |x|, |y| <= half_width (exact along each of n_angles rays: rho_max(theta) to the edge),
+    less the disks `holes` ((centre, radius) pairs inside the square: the other inclusions;
+    exact lens areas)."""
     theta = (np.arange(n_angles) + 0.5) * 2 * np.pi / n_angles
     d = np.stack([np.cos(theta), np.sin(theta)], axis=1)
     c = np.asarray(center, float)
@@ -47,9 +48,8 @@ def annulus_areas(center, radius: float, half_width: float, edges: np.ndarray,
     rho_max = t.min(axis=1)
     rho = np.minimum(radius + edges[:, None], rho_max[None, :])          # (bins + 1, angles)
     area = 0.5 * (rho[1:] ** 2 - rho[:-1] ** 2).sum(axis=1) * (2 * np.pi / n_angles)
-    for h in holes:                 # a hole lies inside the square: its lens areas, exactly
-        lens = disk_overlap(radius + edges, radius, np.hypot(*(np.asarray(h, float) - c)))
-        area -= np.diff(lens)
+    for h, r in holes:
+        area -= np.diff(disk_overlap(radius + edges, r, np.hypot(*(np.asarray(h, float) - c))))
     return area
 
 
@@ -110,21 +110,22 @@ def order_parameter(chord: np.ndarray, midpoint: np.ndarray, center) -> np.ndarr
     return np.cos(2 * phi)
 
 
-def band_mask(midpoints: np.ndarray, a, b, radius: float, half_width: float,
+def band_mask(midpoints: np.ndarray, a, b, ra: float, rb: float, half_width: float,
               outside: bool = False) -> np.ndarray:
-    """Segments whose reference midpoints lie in the band between the inclusions at a and b:
-    between their surfaces along the line of centres and within half_width of it. outside:
-    the two mirror bands of the same size beyond a and beyond b (the control)."""
+    """Segments whose reference midpoints lie in the band between the inclusions at a and b
+    (radii ra, rb): between their surfaces along the line of centres (length
+    g = |b - a| - ra - rb) and within half_width of it. outside: the two mirror bands of
+    the same size beyond a and beyond b (the control)."""
     a, b = np.asarray(a, float), np.asarray(b, float)
     d = np.hypot(*(b - a))
     e = (b - a) / d
     rel = midpoints - a
     s = rel @ e
+    g = d - ra - rb
     across = np.abs(rel[:, 0] * e[1] - rel[:, 1] * e[0]) < half_width
     if outside:
-        return across & (((s < -radius) & (s > radius - d)) | ((s > d + radius)
-                                                              & (s < 2 * d - radius)))
-    return across & (s > radius) & (s < d - radius)
+        return across & (((s < -ra) & (s > -ra - g)) | ((s > d + rb) & (s < d + rb + g)))
+    return across & (s > ra) & (s < d - rb)
 
 
 def axis_order(chord: np.ndarray, axis) -> np.ndarray:
@@ -214,10 +215,17 @@ class FiberGeometry:
     domain_size: float
     fiber_length: float
     centers: np.ndarray | None = None   # (k, 2) every inclusion when there are several
+    radii: np.ndarray | None = None     # (k,) ... and their radii
 
     def inclusion_centers(self) -> np.ndarray:
         """(k, 2) every inclusion's centre (the first is the run's `center`)."""
         return np.atleast_2d(self.center if self.centers is None else self.centers)
+
+    def inclusion_radii(self) -> np.ndarray:
+        """(k,) every inclusion's radius (runs before inclusion.diameters: all `radius`)."""
+        if self.radii is not None:
+            return np.asarray(self.radii, float)
+        return np.full(len(self.inclusion_centers()), self.radius)
 
     @classmethod
     def from_arrays(cls, d: dict) -> "FiberGeometry":

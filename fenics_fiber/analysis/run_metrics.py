@@ -52,9 +52,11 @@ class RunMetrics:
             raise DamagedFile(self.dir / "results.json", "not the results of a network run")
         geo = m.FiberGeometry.from_arrays(load_arrays(
             self.dir / "fibers.npz", self.doc["files"].get("fibers.npz"), "fiber geometry"))
-        centers = geo.inclusion_centers()
-        self.geo = g = replace(geo, center=centers[inclusion]) if inclusion else geo
-        self.centers, self.holes = centers, np.delete(centers, inclusion, axis=0)
+        centers, radii = geo.inclusion_centers(), geo.inclusion_radii()
+        self.geo = g = replace(geo, center=centers[inclusion],
+                               radius=float(radii[inclusion])) if inclusion else geo
+        self.centers, self.radii = centers, radii
+        self.holes = [(c, r) for k, (c, r) in enumerate(zip(centers, radii)) if k != inclusion]
         self.band = inclusion == 0 and len(centers) > 1     # the between-inclusion metrics
         self.edges = m.bin_edges(R_MAX)
         self.r = m.bin_centres(self.edges)
@@ -130,7 +132,7 @@ class RunMetrics:
 
         def inside(x):
             d = np.hypot(*(x - c).T)
-            clear = [np.hypot(*(x - h).T) >= g.radius for h in self.holes]
+            clear = [np.hypot(*(x - h).T) >= r for h, r in self.holes]
             return (d >= g.radius) & (d < extent) & np.all(clear, axis=0)
         box = (c[0] - extent, c[0] + extent, c[1] - extent, c[1] + extent)
         return m.heterogeneity(self.ref_points[sel], u_near[sel], inside, box)
@@ -173,8 +175,8 @@ class RunMetrics:
     def between(self, st: m.FiberState, ref: m.FiberState) -> dict:
         """The matrix between each pair of inclusions ("1-2", ...) in the state: the order
         along the line of centres S_axis, the tension and compression fractions and the
-        defects xi - xi_ref (total, L_f) in the band between their surfaces (half width one
-        radius), and the same in the control (the mirror bands beyond the two)."""
+        defects xi - xi_ref (total, L_f) in the band between their surfaces (half width the
+        smaller radius), and the same in the control (the mirror bands beyond the two)."""
         g = self.geo
         chord, _ = st.chords(g)
         mid = g.X[g.seg_blocks].mean(axis=1)
@@ -183,10 +185,11 @@ class RunMetrics:
         for i in range(len(self.centers)):
             for j in range(i + 1, len(self.centers)):
                 a, b = self.centers[i], self.centers[j]
+                ra, rb = self.radii[i], self.radii[j]
                 axis = (b - a) / np.hypot(*(b - a))
                 entry = {}
                 for where, outside in (("band", False), ("control", True)):
-                    sel = m.band_mask(mid, a, b, g.radius, g.radius, outside)
+                    sel = m.band_mask(mid, a, b, ra, rb, min(ra, rb), outside)
                     entry[where] = {
                         "segments": int(sel.sum()),
                         "S_axis": float(m.axis_order(chord[sel], axis).mean())

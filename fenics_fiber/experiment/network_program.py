@@ -40,6 +40,7 @@ from fenics_fiber.model.link_events import LINK_MEASURES, LinkEvents
 from fenics_fiber.model.plasticity import BENDING_MEASURES, PLASTIC_MEASURES
 from fenics_fiber.network.cut import network_label, scene_network
 from fenics_fiber.network.files import save_network
+from fenics_fiber.network.graph import nearest_circle
 from fenics_fiber.network.mesh import ATTACHMENT_TAG, mesh_network
 from fenics_fiber.network.statistics import statistics as network_statistics
 from fenics_fiber.scene import LEVEL_DECIMALS, run_identity
@@ -70,13 +71,13 @@ class NetworkModel:
         V = self.forms.V
         self.c = np.asarray(self.net.center)
         self.centers = self.net.inclusion_centers()
+        self.radii = self.net.inclusion_radii()
         vt = meshes.fiber_vertices
         attached = vt.indices[vt.values == ATTACHMENT_TAG]
         self.attached_blocks = compat.locate_vertex_dofs(V, attached)
         X = V.tabulate_dof_coordinates()[:, :2]
         at = X[self.attached_blocks]
-        self.attached_owner = np.argmin(np.abs(np.hypot(
-            *(at[:, None] - self.centers[None]).transpose(2, 0, 1)) - self.net.radius), axis=1)
+        self.attached_owner = nearest_circle(at, self.centers, self.radii)
         self.attached_offsets = at - self.centers[self.attached_owner]
         self.ratios = np.array(inc["strain_ratios"] or [1.0] * len(self.centers))
         self.drive(range(len(self.centers)))
@@ -160,8 +161,8 @@ class NetworkModel:
         self.node_block = np.array([vertex_block[index[tuple(x)]] for x in self.net.nodes])
         self.seg_blocks = self.node_block[self.net.segments]             # (m, 2)
         mid = self.net.nodes[self.net.segments].mean(axis=1)
-        self.seg_r = np.min([segment_radius(mid, c, self.net.radius)  # r_f, Lagrangian, to
-                             for c in self.centers], axis=0)          # the nearest inclusion
+        self.seg_r = np.min([segment_radius(mid, c, R)     # r_f, Lagrangian, to the nearest
+                             for c, R in zip(self.centers, self.radii)], axis=0)  # inclusion
         order = np.argsort(cell_tags.indices)
         self.cell_segment = cell_tags.values[order] - 1
         V0 = compat.function_space(mesh, "DG", 0)
@@ -274,7 +275,8 @@ class NetworkModel:
                     radius=np.float64(self.net.radius),
                     domain_size=np.float64(self.net.domain_size),
                     fiber_length=np.float64(1.0),
-                    **({"centers": self.centers} if len(self.centers) > 1 else {}))
+                    **({"centers": self.centers, "radii": self.radii}
+                       if len(self.centers) > 1 else {}))
 
     def cell_excess_lengths(self) -> np.ndarray:
         """Each cell carries its segment's excess length (XDMF cell data)."""
@@ -332,8 +334,8 @@ class NetworkModel:
         if inc["model"] == "compliant":
             return (f"compliant (stiffness ratio {inc['stiffness_ratio']:g}, condensed at "
                     f"{len(self.net.attachment)} ports)")
-        return (f"{len(self.centers)} rigid inclusions at {self.centers.tolist()}"
-                if len(self.centers) > 1 else "rigid")
+        return (f"{len(self.centers)} rigid inclusions at {self.centers.tolist()}, diameters "
+                f"{(2 * self.radii).tolist()}" if len(self.centers) > 1 else "rigid")
 
     def mechanisms(self) -> list[str]:
         """The mechanisms built for this scene."""

@@ -27,14 +27,17 @@ def scene_network(scene: dict, warn=None) -> Network:
         net = lab_network(p) if p["generator"] == "lab" else generate(p)
         centers = inc["centers"]
         return cut_inclusion(net, inc["diameter"], p["min_segment"], center=centers[0],
-                             centers=centers if len(centers) > 1 else None)
+                             centers=centers if len(centers) > 1 else None,
+                             diameters=inc["diameters"] or None)
     path = network_file(scene)
     net = load_network(path)
     _check_file_centers(net, inc["centers"], path)
-    if abs(2 * net.radius - inc["diameter"]) > 1e-9 * inc["diameter"]:
-        raise NetworkError("inclusion.diameter", f"{path} has an inclusion of diameter "
-                           f"{2 * net.radius:g} L_f, the scene {inc['diameter']:g}; make them "
-                           "agree")
+    want = np.array(inc["diameters"] or [inc["diameter"]] * len(net.inclusion_centers()))
+    have = 2 * net.inclusion_radii()
+    if have.shape != want.shape or (np.abs(have - want) > 1e-9 * want).any():
+        key = "inclusion.diameters" if inc["diameters"] else "inclusion.diameter"
+        raise NetworkError(key, f"{path} has inclusions of diameter {have.tolist()} L_f, the "
+                           f"scene {want.tolist()}; make them agree")
     short = np.flatnonzero(net.lengths() < p["min_segment"]) if len(net.segments) else []
     if len(short) and warn is not None:
         warn(f"WARNING: {path}: {len(short)} segment(s) shorter than network.min_segment "
@@ -44,7 +47,7 @@ def scene_network(scene: dict, warn=None) -> Network:
         return replace(net, report=dict(net.report, cut_by="the file (its attachment nodes "
                                         "are used as given)"))
     return cut_inclusion(net, inc["diameter"], p["min_segment"], center=net.center,
-                         centers=net.centers)
+                         centers=net.centers, diameters=2 * have if net.radii else None)
 
 
 def _check_file_centers(net: Network, centers: list, path):
@@ -66,7 +69,7 @@ def network_label(scene: dict) -> str:
 
 
 def cut_inclusion(net: Network, diameter: float, min_segment: float,
-                  center=(0.0, 0.0), centers=None) -> Network:
+                  center=(0.0, 0.0), centers=None, diameters=None) -> Network:
     """Apply the inclusion rules around each inclusion and drop clusters attached to none.
 
     - a segment with both ends inside the disk is deleted;
@@ -77,20 +80,21 @@ def cut_inclusion(net: Network, diameter: float, min_segment: float,
     - a segment with both ends outside stays, even if its chord crosses the disk, and is not
       attached;
     - every connected cluster without an attachment node is removed.
-    `centers` (several inclusions of this diameter, the first being `center`) are cut one
-    after the other, so a segment from one disk into another becomes a fiber joining their
-    circles.
+    `centers` (several inclusions, the first being `center`, of this diameter or of
+    `diameters`) are cut one after the other, so a segment from one disk into another becomes
+    a fiber joining their circles.
     """
     disks = np.array(centers if centers else [center], dtype=float)
-    R = 0.5 * diameter
+    radii = 0.5 * np.array(diameters if diameters is not None else [diameter] * len(disks),
+                           dtype=float)
     X, E = net.nodes, net.segments
     attach, counts = [], {k: 0 for k in ("removed_inside_segments", "cut_segments",
                                          "snapped_attachment_nodes", "passing_segments")}
-    for k, c in enumerate(disks):
+    for c, R in zip(disks, radii):
         X, E, on_circle, done = _cut_disk(X, E, c, R, min_segment)
         if on_circle.size == 0:
             raise NetworkError("inclusion.diameter",
-                               f"an inclusion of diameter {diameter:g} L_f"
+                               f"an inclusion of diameter {2 * R:g} L_f"
                                + (f" at {c.tolist()}" if len(disks) > 1 else "")
                                + " has no attachment points in this network (no segment "
                                "crosses its boundary)")
@@ -105,8 +109,11 @@ def cut_inclusion(net: Network, diameter: float, min_segment: float,
         "dropped_clusters": dropped_clusters,
         "dropped_cluster_segments": dropped_segments}
     return Network(X, E, attachment=_remapped(is_attach, remap), domain_size=net.domain_size,
-                   center=tuple(disks[0]), radius=R, report=report,
-                   centers=tuple(map(tuple, disks.tolist())) if len(disks) > 1 else None)
+                   center=tuple(disks[0]), radius=radii[0] if len(disks) > 1 else 0.5 * diameter,
+                   report=report,
+                   centers=tuple(map(tuple, disks.tolist())) if len(disks) > 1 else None,
+                   radii=tuple(radii.tolist()) if diameters is not None and len(disks) > 1
+                   else None)
 
 
 def _cut_disk(nodes, segments, c, R, min_segment):

@@ -16,14 +16,16 @@ def save_network(net, path: Path, scene: dict | None = None):
     """Network geometry as JSON (format NETWORK_FORMAT, lengths in L_f):
     {"format", "nodes": [[x, y], ...], "segments": [[i, j], ...] (0-based node indices),
      "attachment": [i, ...], "inclusion": {"center": [x, y], "radius": R, and with several
-     inclusions "centers": [[x, y], ...], the first being "center"},
+     inclusions "centers": [[x, y], ...] and "radii": [R, ...], the first being "center"
+     and "radius"},
      "domain_size": S (square centred on the origin), "scene": the [network] table used}.
     Floats are written with repr precision, so load_network returns identical arrays."""
     write_json(path, {
         "format": NETWORK_FORMAT, "nodes": net.nodes.tolist(),
         "segments": net.segments.tolist(), "attachment": net.attachment.tolist(),
         "inclusion": {"center": list(net.center), "radius": net.radius}
-        | ({"centers": [list(c) for c in net.centers]} if net.centers else {}),
+        | ({"centers": [list(c) for c in net.centers], "radii": list(net.inclusion_radii())}
+           if net.centers else {}),
         "domain_size": net.domain_size, "report": net.report, "scene": scene})
 
 
@@ -71,7 +73,8 @@ def load_network(path: Path):
         raise bad(f"inclusion must have a finite centre [x, y] and radius > 0 (got {inc!r})")
     return Network(nodes, segments.astype(np.int64), attachment=attachment.astype(np.int64),
                    domain_size=float(size), center=center, radius=radius,
-                   report=doc.get("report", {}), centers=_centers(inc, center, bad))
+                   report=doc.get("report", {}), centers=_centers(inc, center, bad),
+                   radii=_radii(inc, radius, bad))
 
 
 def _centers(inc: dict, center: tuple, bad) -> tuple | None:
@@ -83,6 +86,21 @@ def _centers(inc: dict, center: tuple, bad) -> tuple | None:
         raise bad("inclusion.centers must list two or more finite centres [x, y], the first "
                   "being inclusion.center")
     return tuple(tuple(float(v) for v in row) for row in c)
+
+
+def _radii(inc: dict, radius: float, bad) -> tuple | None:
+    """The file's inclusion radii (None: all `radius`), checked against its centres."""
+    if "radii" not in inc:
+        return None
+    try:
+        r = np.asarray(inc["radii"], dtype=float)
+    except (TypeError, ValueError):
+        r = np.zeros(0)
+    if (r.ndim != 1 or len(r) != len(inc.get("centers", [])) or not np.isfinite(r).all()
+            or (r <= 0).any() or r[0] != radius):
+        raise bad("inclusion.radii must give one radius > 0 per centre, the first being "
+                  "inclusion.radius")
+    return tuple(float(v) for v in r)
 
 
 def _check_geometry(nodes: np.ndarray, segments: np.ndarray, size: float, bad):

@@ -2,8 +2,9 @@
 
 Units: lengths in L_f (the mean segment length, the unit). The square domain of side
 `domain_size` is centred on the origin. A "segment" (the paper's fiber) joins two nodes;
-segments that cross in the plane are not connected (quasi-2D). Several inclusions have one
-radius; `center` is the first one's, `centers` lists them all (None: one inclusion).
+segments that cross in the plane are not connected (quasi-2D). With several inclusions,
+`center` and `radius` are the first one's and `centers`, `radii` list them all (None: one
+inclusion).
 """
 from __future__ import annotations
 
@@ -33,17 +34,23 @@ class Network:
     radius: float = 1.0                # inclusion radius
     report: dict = field(default_factory=dict)   # what generation / cut / pruning did
     centers: tuple | None = None       # every inclusion centre when there are several
+    radii: tuple | None = None         # ... and every radius
 
     def inclusion_centers(self) -> np.ndarray:
         """(k, 2) the centre of every inclusion, the first being `center`."""
         return np.array(self.centers if self.centers else [self.center], dtype=float)
 
+    def inclusion_radii(self) -> np.ndarray:
+        """(k,) the radius of every inclusion, the first being `radius`."""
+        if self.radii:
+            return np.array(self.radii, dtype=float)
+        return np.full(len(self.inclusion_centers()), float(self.radius))
+
     def attachment_owner(self) -> np.ndarray:
         """The inclusion (index into inclusion_centers) each attachment node sits on: the
         one whose circle is nearest."""
-        c = self.inclusion_centers()
-        d = np.hypot(*(self.nodes[self.attachment][:, None] - c[None]).transpose(2, 0, 1))
-        return np.argmin(np.abs(d - self.radius), axis=1)
+        return nearest_circle(self.nodes[self.attachment], self.inclusion_centers(),
+                              self.inclusion_radii())
 
     def lengths(self) -> np.ndarray:
         """Reference length of every segment."""
@@ -53,6 +60,12 @@ class Network:
     def degrees(self) -> np.ndarray:
         """Number of segments at every node."""
         return np.bincount(self.segments.ravel(), minlength=len(self.nodes))
+
+
+def nearest_circle(points: np.ndarray, centers: np.ndarray, radii: np.ndarray) -> np.ndarray:
+    """The index of the circle (centres, radii) nearest to each point."""
+    d = np.hypot(*(points[:, None] - centers[None]).transpose(2, 0, 1))
+    return np.argmin(np.abs(d - radii[None]), axis=1)
 
 
 def compact_with_map(X, E):

@@ -12,7 +12,8 @@ def network_png(net, path: Path, title: str = ""):
     from matplotlib.collections import LineCollection
     fig, ax = plt.subplots(figsize=(7, 7), dpi=110)
     ax.add_collection(LineCollection(net.nodes[net.segments], colors="0.35", linewidths=0.5))
-    ax.add_patch(plt.Circle(net.center, net.radius, color="tab:blue", alpha=0.35, lw=0))
+    for c, R in zip(net.inclusion_centers(), net.inclusion_radii()):
+        ax.add_patch(plt.Circle(c, R, color="tab:blue", alpha=0.35, lw=0))
     a = net.nodes[net.attachment]
     ax.plot(a[:, 0], a[:, 1], "o", color="tab:red", ms=3, label="attachment nodes")
     h = 0.5 * net.domain_size

@@ -48,7 +48,8 @@ def statistics(net: Network) -> dict:
     deg = net.degrees()
     d = net.nodes[net.segments[:, 1]] - net.nodes[net.segments[:, 0]]
     phi = np.arctan2(d[:, 1], d[:, 0])
-    area = net.domain_size**2 - np.pi * net.radius**2
+    area = net.domain_size**2 - (np.pi * net.radius**2 if not net.centers
+                                 else float(np.pi * (net.inclusion_radii() ** 2).sum()))
     return {
         "n_nodes": int(len(net.nodes)),
         "n_segments": int(len(net.segments)),
@@ -72,7 +73,9 @@ def statistics(net: Network) -> dict:
         "isotropy_sin": float(np.mean(np.sin(2 * phi))),
         "n_crossings": crossings(net.nodes, net.segments),
         "n_attachment_nodes": int(len(net.attachment)),
-        "inclusion": {"center": list(net.center), "diameter": 2 * net.radius},
+        "inclusion": {"center": list(net.center), "diameter": 2 * net.radius}
+        | ({"centers": net.inclusion_centers().tolist(),
+            "diameters": (2 * net.inclusion_radii()).tolist()} if net.centers else {}),
         "duplicate_nodes": int(len(net.nodes) - len(np.unique(net.nodes, axis=0))),
         **net.report,
     }

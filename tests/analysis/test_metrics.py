@@ -170,25 +170,36 @@ def test_annulus_areas_less_another_inclusion():
     # whole second disk (area pi); the annulus 1 <= r < 2 only misses it (touching at r = 2)
     edges = np.array([0.0, 1.0, 4.0])
     full = m.annulus_areas((0.0, 0.0), 1.0, 50.0, edges)
-    holed = m.annulus_areas((0.0, 0.0), 1.0, 50.0, edges, holes=[(3.0, 0.0)])
+    holed = m.annulus_areas((0.0, 0.0), 1.0, 50.0, edges, holes=[((3.0, 0.0), 1.0)])
     assert holed[0] == pytest.approx(full[0], rel=1e-12)
     assert full[1] - holed[1] == pytest.approx(np.pi, rel=1e-12)
     # the annulus 1 <= r < 3 holds half the second disk's area less its lens beyond r = 3
-    half = m.annulus_areas((0.0, 0.0), 1.0, 50.0, np.array([0.0, 2.0]), holes=[(3.0, 0.0)])
+    half = m.annulus_areas((0.0, 0.0), 1.0, 50.0, np.array([0.0, 2.0]),
+                           holes=[((3.0, 0.0), 1.0)])
     lens = m.disk_overlap(np.array([3.0]), 1.0, 3.0)[0]
     assert np.pi * 8 - half[0] == pytest.approx(lens, rel=1e-12)
     # the lens of two unit disks one radius apart: 2 pi / 3 - sqrt(3) / 2
     assert m.disk_overlap(np.array([1.0]), 1.0, 1.0)[0] == pytest.approx(
         2 * np.pi / 3 - np.sqrt(3) / 2, rel=1e-14)
+    # a hole of radius 0.5 at distance 3 lies wholly in 2 <= r < 4 around a unit disk
+    two = np.array([0.0, 1.0, 3.0])
+    small = m.annulus_areas((0.0, 0.0), 1.0, 50.0, two, holes=[((0.0, 3.0), 0.5)])
+    assert m.annulus_areas((0.0, 0.0), 1.0, 50.0, two)[1] - small[1] == pytest.approx(
+        np.pi / 4, rel=1e-12)
 
 
 def test_band_between_two_inclusions_and_its_control():
     a, b = (-2.0, 0.0), (2.0, 0.0)
     mid = np.array([[0.0, 0.0], [0.0, 0.9], [0.0, 1.1], [-1.2, 0.0], [-3.5, 0.5], [4.0, 0.0],
                     [5.5, 0.0]])
-    assert m.band_mask(mid, a, b, 1.0, 1.0).tolist() == [True, True, False, False, False,
-                                                          False, False]
-    assert m.band_mask(mid, a, b, 1.0, 1.0, outside=True).tolist() == [
+    assert m.band_mask(mid, a, b, 1.0, 1.0, 1.0).tolist() == [True, True, False, False,
+                                                               False, False, False]
+    # b of radius 2: the band ends at x = 0, its mirror beyond b runs 4 < x < 5
+    assert m.band_mask(mid, a, b, 1.0, 2.0, 1.0).tolist() == [False] * 7
+    assert m.band_mask(mid + [[-0.5, 0]] * 7, a, b, 1.0, 2.0, 1.0)[0]
+    assert m.band_mask(np.array([[4.5, 0.0], [3.9, 0.0]]), a, b, 1.0, 2.0, 1.0,
+                       outside=True).tolist() == [True, False]
+    assert m.band_mask(mid, a, b, 1.0, 1.0, 1.0, outside=True).tolist() == [
         False, False, False, False, True, True, False]
     chords = np.array([[1.0, 0.0], [0.0, 2.0], [1.0, 1.0]])
     assert m.axis_order(chords, (1.0, 0.0)) == pytest.approx([1.0, -1.0, 0.0], abs=1e-15)

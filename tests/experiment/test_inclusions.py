@@ -98,3 +98,18 @@ def test_a_passive_inclusion_holds_its_shape(tmp_path):
     m = json.loads((tmp_path / "passive" / "metrics.json").read_text())
     assert m["levels"][0]["contracted"]["psi1"]["region_total"]["2.0"] > 1e-3
     assert m["levels"][0]["recovered"] is not None
+
+
+def test_inclusions_of_two_diameters(tmp_path):
+    """inclusion.diameters [2, 1]: each inclusion is cut at its own circle, the file keeps
+    both radii, the metrics of the second use its radius, and the run ends at the reference."""
+    from fenics_fiber.network.files import load_network
+    doc = run(tmp_path / "sizes", "inclusion.diameters=[2, 1]")
+    net = load_network(tmp_path / "sizes" / "network.geom.json")
+    assert net.inclusion_radii().tolist() == [1.0, 0.5]
+    for c, R, k in zip(net.inclusion_centers(), net.inclusion_radii(), (0, 1)):
+        on = net.attachment[net.attachment_owner() == k]
+        assert np.hypot(*(net.nodes[on] - c).T) == pytest.approx(R, abs=1e-12)
+    assert doc["states"][-1]["energy"] < 1e-20 and not doc["states"][-1]["flagged"]
+    m = json.loads((tmp_path / "sizes" / "metrics.json").read_text())
+    assert m["levels"][0]["contracted"]["between"]["1-2"]["band"]["segments"] > 0

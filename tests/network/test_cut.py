@@ -77,6 +77,16 @@ def test_two_inclusions_a_fiber_between_them_joins_their_circles():
     assert np.sort(np.abs(r - 1.0).min(axis=1)) == pytest.approx([0, 0], abs=1e-14)
 
 
+def test_inclusions_of_two_diameters():
+    # disks of radius 1 at (-2, 0) and 0.5 at (2, 0); the fiber between them is cut at each
+    n = net([[-2, 0.2], [2, 0.2], [2, -0.3], [2, -3]], [[0, 1], [2, 3]])
+    out = cut_inclusion(n, 2.0, 0.05, centers=((-2.0, 0.0), (2.0, 0.0)), diameters=(2.0, 1.0))
+    assert out.radii == (1.0, 0.5) and out.radius == 1.0
+    r = np.hypot(*(out.nodes[out.attachment] - np.array([[2.0, 0.0]])).T)
+    assert sorted(np.round(r, 12).tolist())[:2] == [0.5, 0.5]
+    assert sorted(out.attachment_owner().tolist()) == [0, 1, 1]
+
+
 def test_each_of_several_inclusions_needs_attachment_points():
     n = net([[-2, 0], [-4, 0]], [[0, 1]])
     with pytest.raises(NetworkError, match=r"at \[2.0, 0.0\] has no attachment"):
