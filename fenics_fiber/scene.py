@@ -465,10 +465,6 @@ def _check_consistency(s: dict) -> None:
         raise SceneError("load.program", f"{load['program']} needs load.recovery = true and "
                          "solver.path = 'static'", load["program"])
     _check_link_mechanisms(s)
-    if s["mechanisms.plasticity"]["enabled"] and s["solver"]["path"] == "dynamic":
-        raise SceneError("mechanisms.plasticity.enabled", "works on the static path only "
-                         "(solver.path = 'static'): the dynamic path does not carry internal "
-                         "variables yet")
     if g["type"] == "straight" and sup["start"] == "free" and sup["end"] == "free":
         raise SceneError("supports", "a straight beam free at both ends has no support")
 

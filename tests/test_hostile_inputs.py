@@ -93,8 +93,6 @@ def test_empty_scene_is_refused(tmp_path):
     ("mechanisms.fusion.enabled=true", "mechanisms.fusion"),
     ("mechanisms=3", "mechanisms"),
     ("load.unload=true", "load.unload"),
-    (("mechanisms.plasticity.enabled=true", "solver.path='dynamic'"),
-     "mechanisms.plasticity.enabled"),
     ("mechanisms.formation.capture_distance=0", "mechanisms.formation.capture_distance"),
     ("mechanisms.formation.max_angle=120", "mechanisms.formation.max_angle"),
     ("mechanisms.formation.link_stiffness=nan", "mechanisms.formation.link_stiffness"),

@@ -652,6 +652,8 @@ def _dynamic_branch(prog, dyn, phase, level, start, end) -> dict:
     prog.store.invocation["computed"].append(name)
     prog.recorder.start(name, phase, level)
     start_w = np.zeros_like(cont.x.array) if phase == "contraction" else cont.x.array.copy()
+    if phase == "contraction":
+        model.start_from({"w": start_w})       # each level contracts the virgin matrix
     cont.begin(start_w, start)
     model.set_load(start)
     cont.problem.lam = start

@@ -395,7 +395,7 @@ class Continuation:
         self.set_load(lam)
         self.problem.lam = lam
         self.states.append(self.certify(lam, 0, 0.0, "initial"))
-        self._commit()
+        self.commit()
         if self.on_accept is not None:
             self.on_accept(self.states[-1])
 
@@ -483,8 +483,8 @@ class Continuation:
                                       "residual": state.residual})
         return state
 
-    def _commit(self):
-        """Internal variables of the model (plasticity) <- the accepted state's."""
+    def commit(self):
+        """Internal variables of the model (plasticity) <- the current (accepted) state's."""
         if self.forms.plasticity is not None:
             self.forms.plasticity.commit()
 
@@ -512,7 +512,7 @@ class Continuation:
         self.states.append(state)
         self.stats.steps += 1
         self.lam = state.load
-        self._commit()
+        self.commit()
         if self.on_accept is not None:
             self.on_accept(state)
         return state.load

@@ -106,15 +106,18 @@ class DynamicPath:
                 progress = abs(load - start) / max(abs(end - start), 1e-300)
                 in_hold = t >= T - 1e-12
                 # record every `record_every` of the load during the ramp, ten times in the hold
+                state = None
                 if (not in_hold and progress >= next_record - 1e-12) or \
                         (in_hold and t >= next_hold - 1e-12):
                     p.mu = 0.0
-                    on_state(cont.certify(load, n, dt, "dynamic"), t,
-                             self.kinetic_energy(v))
+                    state = cont.certify(load, n, dt, "dynamic")   # its own tangent, then
                     if not in_hold:
                         next_record = progress + record_every
                     else:
                         next_hold = t + hold / 10 if hold > 0 else float("inf")
+                cont.commit()               # every time step commits the internal variables
+                if state is not None:
+                    on_state(state, t, self.kinetic_energy(v))
         finally:
             p.mu = 0.0
             p.metric = p.free_mask
