@@ -36,8 +36,10 @@ def scene_network(scene: dict, warn=None) -> Network:
     have = 2 * net.inclusion_radii()
     if have.shape != want.shape or (np.abs(have - want) > 1e-9 * want).any():
         key = "inclusion.diameters" if inc["diameters"] else "inclusion.diameter"
-        raise NetworkError(key, f"{path} has inclusions of diameter {have.tolist()} L_f, the "
-                           f"scene {want.tolist()}; make them agree")
+        what = (f"an inclusion of diameter {have[0]:g} L_f, the scene {want[0]:g}"
+                if len(have) == 1 == len(want) else
+                f"inclusions of diameters {have.tolist()} L_f, the scene {want.tolist()}")
+        raise NetworkError(key, f"{path} has {what}; make them agree")
     short = np.flatnonzero(net.lengths() < p["min_segment"]) if len(net.segments) else []
     if len(short) and warn is not None:
         warn(f"WARNING: {path}: {len(short)} segment(s) shorter than network.min_segment "
