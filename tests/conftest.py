@@ -42,3 +42,16 @@ def run_scene(tmp_path):
         result["out"] = out
         return result
     return run
+
+
+def run_cli(scene_name: str, out, sets) -> dict:
+    """`fenics-fiber run scenes/<scene_name>.toml --set S ... --out out` in a subprocess,
+    asserting exit 0; returns its results.json."""
+    import json
+    import subprocess
+    import sys
+    args = [sys.executable, "-m", "fenics_fiber.cli", "run", str(SCENES / f"{scene_name}.toml"),
+            *sum((["--set", s] for s in sets), []), "--out", str(out)]
+    p = subprocess.run(args, capture_output=True, text=True, cwd=ROOT)
+    assert p.returncode == 0, p.stderr[-2000:]
+    return json.loads((Path(out) / "results.json").read_text())

@@ -7,6 +7,7 @@ fenics_fiber.metrics and docs/metrics.md.
 """
 from __future__ import annotations
 
+import copy
 from dataclasses import replace
 from pathlib import Path
 
@@ -43,27 +44,39 @@ def all_at(state: dict, level: float, scene: dict | None = None) -> bool:
 
 class RunMetrics:
     """The metrics of one run directory from its verified results, fiber geometry and saved
-    states, around its first inclusion or (several inclusions) around inclusion `inclusion`
-    (an index into the run's centres), the others being holes in the matrix."""
-    def __init__(self, run_dir: Path, inclusion: int = 0):
+    states, around its first inclusion (for_inclusion: around another one, the others being
+    holes in the matrix)."""
+    def __init__(self, run_dir: Path):
         self.dir = Path(run_dir)
         self.doc = read_json(self.dir / "results.json", "results")
         if "states" not in self.doc or "files" not in self.doc:
             raise DamagedFile(self.dir / "results.json", "not the results of a network run")
-        geo = m.FiberGeometry.from_arrays(load_arrays(
+        self.run_geo = m.FiberGeometry.from_arrays(load_arrays(
             self.dir / "fibers.npz", self.doc["files"].get("fibers.npz"), "fiber geometry"))
-        centers, radii = geo.inclusion_centers(), geo.inclusion_radii()
-        self.geo = g = replace(geo, center=centers[inclusion],
-                               radius=float(radii[inclusion])) if inclusion else geo
-        self.centers, self.radii = centers, radii
-        self.holes = [(c, r) for k, (c, r) in enumerate(zip(centers, radii)) if k != inclusion]
-        self.band = inclusion == 0 and len(centers) > 1     # the between-inclusion metrics
+        self.centers = self.run_geo.inclusion_centers()
+        self.radii = self.run_geo.inclusion_radii()
         self.edges = m.bin_edges(R_MAX)
         self.r = m.bin_centres(self.edges)
-        self.areas = m.annulus_areas(g.center, g.radius, 0.5 * g.domain_size, self.edges,
-                                     holes=self.holes)
         mp = self.doc["scene"]["metrics"]
         self.threshold = (mp["tension_threshold"], mp["force_floor"])
+        self._around_inclusion(0)
+
+    def for_inclusion(self, k: int) -> "RunMetrics":
+        """The same run's metrics around inclusion k (an index into the centres); nothing is
+        read again."""
+        other = copy.copy(self)
+        other._around_inclusion(k)
+        return other
+
+    def _around_inclusion(self, k: int):
+        """The geometry, regions and reference density around inclusion k."""
+        centers, radii = self.centers, self.radii
+        self.geo = g = replace(self.run_geo, center=centers[k],
+                               radius=float(radii[k])) if k else self.run_geo
+        self.holes = [(c, r) for i, (c, r) in enumerate(zip(centers, radii)) if i != k]
+        self.band = k == 0 and len(centers) > 1     # the between-inclusion metrics
+        self.areas = m.annulus_areas(g.center, g.radius, 0.5 * g.domain_size, self.edges,
+                                     holes=self.holes)
         self.region = {h: (g.seg_r >= 0) & (g.seg_r < h) for h in REGIONS}
         near = g.sample_r < max(REGIONS) + m.KERNEL_CUT * m.BANDWIDTH + 1.0
         self.near = near
@@ -151,7 +164,7 @@ class RunMetrics:
                "regions": list(REGIONS), "r": self.r, "dr": m.DR} | self.around(states, ref)
         if len(self.centers) > 1:
             out["inclusions"] = [{"inclusion": k + 1, "center": self.centers[k]}
-                                 | RunMetrics(self.dir, k).around(states, ref)
+                                 | self.for_inclusion(k).around(states, ref)
                                  for k in range(1, len(self.centers))]
         if sweep:
             out["readout"] = self._readout(levels, ref)

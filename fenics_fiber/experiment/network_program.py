@@ -18,7 +18,6 @@ import dolfinx.fem.petsc
 import numpy as np
 import ufl
 from mpi4py import MPI
-from petsc4py import PETSc
 
 from fenics_fiber import compat
 from fenics_fiber.analysis.metrics import REGIONS, force_threshold, segment_radius, tension_fraction
@@ -96,8 +95,6 @@ class NetworkModel:
         self._fibers(meshes.fiber_cells, X)
         if inc["model"] == "compliant":
             self._compliant(inc, comm)
-        if len(self.centers) > 1:
-            self._fint_form = compat.form(self.forms.residual)
         self.terms = [self.ports] if self.ports is not None else []
         self.links = self.events = None
         if scene["mechanisms.formation"]["enabled"]:
@@ -133,17 +130,21 @@ class NetworkModel:
         self.ports = PortEnergy(dofs, S, target)
         self.timing["inclusion"] = time.perf_counter() - t0
 
-    def net_forces(self) -> list:
-        """The net force [F_x, F_y] the matrix exerts on each inclusion (EA units): minus the
-        sum of the fibers' (and cross-links') internal forces at its attachment nodes."""
-        fint = dolfinx.fem.petsc.assemble_vector(self._fint_form)
-        fint.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
+    def attachment_forces(self, cont) -> np.ndarray:
+        """(attachment dof blocks, 2): the internal force of the fibers and cross-links at
+        each attachment node at the current state of `cont` (the reactions, EA units)."""
+        fint = cont.internal_force()
         total = fint.array.copy()
         fint.destroy()
         if self.links is not None and len(self.links):
-            dofs, grad = self.links.gradient(self.forms.w.x.array)
+            dofs, grad = self.links.gradient(cont.x.array_r)
             np.add.at(total, dofs.ravel(), grad.ravel())
-        f = total.reshape(-1, 3)[self.attached_blocks, :2]
+        return total.reshape(-1, 3)[self.attached_blocks, :2]
+
+    def net_forces(self, cont) -> list:
+        """The net force [F_x, F_y] the matrix exerts on each inclusion (EA units): minus the
+        sum of the reactions at its attachment nodes."""
+        f = self.attachment_forces(cont)
         return [(-f[self.attached_owner == k].sum(axis=0)).tolist()
                 for k in range(len(self.centers))]
 
@@ -199,12 +200,12 @@ class NetworkModel:
         a[3 * b + 1] = -e * self.attached_offsets[:, 1]
         a[3 * b + 2] = 0.0
 
-    def load_tags(self, eps: float) -> dict:
-        """What a state at load eps records of the inclusions: with several, each one's
-        strain (`inclusion_strains`) and the net force on it (`inclusion_forces`); nothing
-        with one."""
+    def load_tags(self, eps: float, cont) -> dict:
+        """What a state of `cont` at load eps records of the inclusions: with several, each
+        one's strain (`inclusion_strains`) and the net force on it (`inclusion_forces`);
+        nothing with one."""
         return ({"inclusion_strains": self.inclusion_strains(eps).tolist(),
-                 "inclusion_forces": self.net_forces()} if len(self.centers) > 1 else {})
+                 "inclusion_forces": self.net_forces(cont)} if len(self.centers) > 1 else {})
 
     def _per_segment(self, form) -> np.ndarray:
         """Sum over each segment's cells of a DG0-tested cell integral."""
@@ -367,6 +368,7 @@ class StateRecorder:
         self.model, self.store, self.step_progress = model, store, step_progress
         self.name, self.phase, self.level, self.xdmf, self.index = None, None, None, None, 0
         self.tags = {}
+        self.cont = None        # the Continuation it records for (set once that exists)
 
     def start(self, name: str, phase: str, level: float | None, first_index: int = 0,
               xdmf: BeamXDMF | None = None, tags: dict | None = None):
@@ -379,7 +381,7 @@ class StateRecorder:
         state.extra.update({"phase": self.phase, "eps_r": state.load, "level": self.level,
                             "flagged": not state.stable if state.stable is not None
                             else not state.certified})
-        state.extra.update(self.tags | self.model.load_tags(state.load))
+        state.extra.update(self.tags | self.model.load_tags(state.load, self.cont))
         fibers = self.model.fiber_state()
         state.extra.update(self.model.observables(fibers))
         state.extra.update(self.store.save_state(self.name, self.index, fibers))
@@ -413,6 +415,7 @@ class NetworkProgram:
         self.cont = Continuation(self.model.forms, self.model.bcs, self.model.set_load, None,
                                  scene["solver"], comm, on_accept=self.recorder,
                                  terms=self.model.terms, event_hook=self.model.events)
+        self.recorder.cont = self.cont
         self.timing = dict(self.model.timing, compile=time.perf_counter() - t0)
 
     def _xdmf(self, name: str, kept: list) -> BeamXDMF | None:
@@ -522,7 +525,8 @@ class NetworkProgram:
         program = self.scene["load"]["program"]
         if program == "train_sweep":
             records = train_sweep(self)
-        elif "listed" in self.ordering() or "reversed" in self.ordering():
+        elif (self.scene["load"]["contract_order"], self.scene["load"]["recover_order"]) != \
+                ("together", "together"):
             records = ordered_inclusions(self)
         else:
             contraction = self.contract()
@@ -534,10 +538,6 @@ class NetworkProgram:
         probes = self.probes(records) if self.scene["probe"]["enabled"] else None
         doc = self._document(records, summary, model.effects())
         return doc if probes is None else doc | {"probes": probes}
-
-    def ordering(self) -> tuple[str, str]:
-        """(load.contract_order, load.recover_order)."""
-        return self.scene["load"]["contract_order"], self.scene["load"]["recover_order"]
 
     def probes(self, records: list) -> list[dict]:
         """Probe stiffness (experiment/probe.py) of the virgin matrix and of every recovered

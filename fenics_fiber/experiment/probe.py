@@ -21,13 +21,7 @@ import numpy as np
 def radial_force(model, cont) -> float:
     """dW/deps_r at the current state of `cont` (EA L_f units); the reactions include those of
     cross-links whose ends lie on cells at the inclusion."""
-    fint = cont.internal_force()
-    total = fint.array.copy()
-    fint.destroy()
-    if model.links is not None and len(model.links):
-        dofs, grad = model.links.gradient(cont.x.array_r)
-        np.add.at(total, dofs.ravel(), grad.ravel())
-    f = total.reshape(-1, 3)[model.attached_blocks, :2]
+    f = model.attachment_forces(cont)
     rate = model.ratios[model.attached_owner, None] * model.attached_offsets   # -du/deps
     return float(-np.sum(f * rate))
 

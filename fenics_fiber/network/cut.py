@@ -25,10 +25,8 @@ def scene_network(scene: dict, warn=None) -> Network:
     p, inc = scene["network"], scene["inclusion"]
     if not p["file"]:
         net = lab_network(p) if p["generator"] == "lab" else generate(p)
-        centers = inc["centers"]
-        return cut_inclusion(net, inc["diameter"], p["min_segment"], center=centers[0],
-                             centers=centers if len(centers) > 1 else None,
-                             diameters=inc["diameters"] or None)
+        return cut_inclusion(net, inc["diameter"], p["min_segment"], inc["centers"],
+                             inc["diameters"] or None)
     path = network_file(scene)
     net = load_network(path)
     _check_file_centers(net, inc["centers"], path)
@@ -48,8 +46,8 @@ def scene_network(scene: dict, warn=None) -> Network:
     if len(net.attachment):
         return replace(net, report=dict(net.report, cut_by="the file (its attachment nodes "
                                         "are used as given)"))
-    return cut_inclusion(net, inc["diameter"], p["min_segment"], center=net.center,
-                         centers=net.centers, diameters=2 * have if net.radii else None)
+    return cut_inclusion(net, inc["diameter"], p["min_segment"], net.inclusion_centers(),
+                         2 * have if net.radii else None)
 
 
 def _check_file_centers(net: Network, centers: list, path):
@@ -71,7 +69,7 @@ def network_label(scene: dict) -> str:
 
 
 def cut_inclusion(net: Network, diameter: float, min_segment: float,
-                  center=(0.0, 0.0), centers=None, diameters=None) -> Network:
+                  centers=((0.0, 0.0),), diameters=None) -> Network:
     """Apply the inclusion rules around each inclusion and drop clusters attached to none.
 
     - a segment with both ends inside the disk is deleted;
@@ -82,11 +80,10 @@ def cut_inclusion(net: Network, diameter: float, min_segment: float,
     - a segment with both ends outside stays, even if its chord crosses the disk, and is not
       attached;
     - every connected cluster without an attachment node is removed.
-    `centers` (several inclusions, the first being `center`, of this diameter or of
-    `diameters`) are cut one after the other, so a segment from one disk into another becomes
-    a fiber joining their circles.
+    The inclusions at `centers` (of this diameter, or of `diameters`) are cut one after the
+    other, so a segment from one disk into another becomes a fiber joining their circles.
     """
-    disks = np.array(centers if centers else [center], dtype=float)
+    disks = np.array(centers, dtype=float)
     radii = 0.5 * np.array(diameters if diameters is not None else [diameter] * len(disks),
                            dtype=float)
     X, E = net.nodes, net.segments

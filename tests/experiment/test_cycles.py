@@ -2,12 +2,10 @@
 the reference and repeats the first; with axial plasticity, where the recovery from a level is
 elastic, every later cycle retraces that recovery (no new yield), so it repeats cycle 1 too."""
 import json
-import subprocess
-import sys
 
 import numpy as np
 import pytest
-from conftest import ROOT, SCENES
+from conftest import run_cli
 
 SETS = ["network.domain_size=8", "load.levels=[0.2, 0.4]", "load.program=cycles",
         "load.cycles=3", "output.xdmf=false"]
@@ -15,11 +13,7 @@ PLASTIC = ["mechanisms.plasticity.enabled=true", "mechanisms.plasticity.yield_st
 
 
 def run(out, *sets):
-    args = [sys.executable, "-m", "fenics_fiber.cli", "run", str(SCENES / "paper.toml"),
-            *sum((["--set", s] for s in [*SETS, *sets]), []), "--out", str(out)]
-    p = subprocess.run(args, capture_output=True, text=True, cwd=ROOT)
-    assert p.returncode == 0, p.stderr[-2000:]
-    return json.loads((out / "results.json").read_text())
+    return run_cli("paper", out, [*SETS, *sets])
 
 
 def last(states, phase, level, cycle):

@@ -2,13 +2,10 @@
 every time step; out of reach it gives bitwise the elastic dynamic results; slowly and well
 damped, the dynamic contraction yields as the static continuation does (rate independence in
 the quasi-static limit); each level's dynamic contraction starts from the virgin matrix."""
-import json
-import subprocess
-import sys
 
 import numpy as np
 import pytest
-from conftest import ROOT, SCENES
+from conftest import run_cli
 
 BASE = ["network.domain_size=8", "output.xdmf=false", "load.levels=[0.2]"]
 PLASTIC = ["mechanisms.plasticity.enabled=true", "mechanisms.plasticity.yield_strain=0.002"]
@@ -18,11 +15,7 @@ VALUES = ("energy", "kinetic_energy", "residual", "newton_correction", "min_eige
 
 
 def run(out, *sets):
-    args = [sys.executable, "-m", "fenics_fiber.cli", "run", str(SCENES / "paper.toml"),
-            *sum((["--set", s] for s in BASE + list(sets)), []), "--out", str(out)]
-    p = subprocess.run(args, capture_output=True, text=True, cwd=ROOT)
-    assert p.returncode == 0, p.stderr[-2000:]
-    return json.loads((out / "results.json").read_text())
+    return run_cli("paper", out, [*BASE, *sets])
 
 
 def contracted(doc, level):

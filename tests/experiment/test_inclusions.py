@@ -8,7 +8,7 @@ import sys
 
 import numpy as np
 import pytest
-from conftest import ROOT, SCENES
+from conftest import ROOT, SCENES, run_cli
 
 SETS = ["network.domain_size=12", "network.seed=2", "load.levels=[0.2]",
         "load.record_every=0.1", "output.xdmf=false"]
@@ -17,11 +17,7 @@ ORDERS = {"together": [], "listed": ["load.contract_order=listed", "load.recover
 
 
 def run(out, *sets):
-    args = [sys.executable, "-m", "fenics_fiber.cli", "run", str(SCENES / "two-inclusions.toml"),
-            *sum((["--set", s] for s in [*SETS, *sets]), []), "--out", str(out)]
-    p = subprocess.run(args, capture_output=True, text=True, cwd=ROOT)
-    assert p.returncode == 0, p.stderr[-2000:]
-    return json.loads((out / "results.json").read_text())
+    return run_cli("two-inclusions", out, [*SETS, *sets])
 
 
 @pytest.fixture(scope="module")

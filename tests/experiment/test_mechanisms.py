@@ -4,11 +4,10 @@ twice); every branch starts from its start state's internal variables and links,
 recomputed from the files; links break at the critical force."""
 import json
 import subprocess
-import sys
 
 import numpy as np
 import pytest
-from conftest import ROOT, SCENES
+from conftest import run_cli
 
 BASE = ["network.domain_size=10", "load.levels=[0.2, 0.4]", "output.xdmf=false"]
 PLASTIC = ["mechanisms.plasticity.enabled=true", "mechanisms.plasticity.yield_strain=0.002"]
@@ -17,11 +16,7 @@ VALUES = ("energy", "residual", "newton_correction", "min_eigenvalue", "negative
 
 
 def run(out, *sets):
-    args = [sys.executable, "-m", "fenics_fiber.cli", "run", str(SCENES / "paper.toml"),
-            *sum((["--set", s] for s in BASE + list(sets)), []), "--out", str(out)]
-    p = subprocess.run(args, capture_output=True, text=True, cwd=ROOT)
-    assert p.returncode == 0, p.stderr[-2000:]
-    return json.loads((out / "results.json").read_text())
+    return run_cli("paper", out, [*BASE, *sets])
 
 
 @pytest.fixture(scope="module")
