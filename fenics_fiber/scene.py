@@ -157,9 +157,9 @@ SCHEMA: dict[str, dict[str, Field]] = {
     "inclusion": {
         "diameter": _positive("inclusion diameter D, L_f", 2.0, 200.0),
         "centers": Field(list, [[0.0, 0.0]], "inclusion centres [x, y], L_f: one, or several "
-                         "rigid inclusions (of inclusion.diameter, or of inclusion.diameters), "
-                         "each cut and attached by the same rules (a network file's own centres are used when this is left "
-                         "at its default)", _centers_ok,
+                         "inclusions (of inclusion.diameter, or of inclusion.diameters), "
+                         "each cut and attached by the same rules (a network file's own "
+                         "centres are used when this is left at its default)", _centers_ok,
                          "a list of 1 to 20 distinct [x, y] pairs of finite numbers"),
         "diameters": Field(list, [], "several inclusions: each one's diameter, L_f (empty: "
                            "all inclusion.diameter)",
@@ -174,6 +174,16 @@ SCHEMA: dict[str, dict[str, Field]] = {
                                    isinstance(x, (int, float)) and not isinstance(x, bool)
                                    and 0 <= x <= 1 for x in v),
                                "a list of numbers in [0, 1], one per inclusion centre"),
+        "models": Field(list, [], "several inclusions: each one's model, 'rigid' or "
+                        "'compliant' (empty: all inclusion.model)",
+                        lambda v: len(v) <= 20 and all(x in ("rigid", "compliant") for x in v),
+                        "a list of 'rigid' or 'compliant', one per inclusion centre"),
+        "stiffness_ratios": Field(list, [], "several compliant inclusions: each one's "
+                                  "stiffness ratio (empty: all inclusion.stiffness_ratio)",
+                                  lambda v: len(v) <= 20 and all(
+                                      isinstance(x, (int, float)) and not isinstance(x, bool)
+                                      and 0 < x <= 1e16 for x in v),
+                                  "a list of numbers in (0, 1e16], one per inclusion centre"),
         "model": _choice("rigid: attachment nodes follow u = -eps_r (X - c), theta = 0; "
                          "compliant: elastic disk with a thermal eigenstrain, rigid cross-links",
                          "rigid", ("rigid", "compliant")),
@@ -454,8 +464,9 @@ def _check_consistency(s: dict) -> None:
             raise SceneError("inclusion.diameter", "must exceed twice network.min_segment",
                              inc["diameter"])
         _check_inclusions(s)
-    if s["probe"]["enabled"] and not (g["type"] == "network" and s["inclusion"]["model"] ==
-                                      "rigid" and s["solver"]["path"] == "static"):
+    if s["probe"]["enabled"] and not (
+            g["type"] == "network" and s["solver"]["path"] == "static"
+            and all(m == "rigid" for m, _ in inclusion_models(s["inclusion"]))):
         raise SceneError("probe.enabled", "needs a network with the rigid inclusion on the "
                          "static path")
     if load["unload"] and load["type"] not in ("tip_force", "compression"):
@@ -469,8 +480,16 @@ def _check_consistency(s: dict) -> None:
         raise SceneError("supports", "a straight beam free at both ends has no support")
 
 
+def inclusion_models(inc: dict) -> list[tuple[str, float]]:
+    """(model, stiffness ratio) of every inclusion of a resolved `inclusion` table (also of
+    one resolved before these keys existed)."""
+    n = len(inc.get("centers", [[0.0, 0.0]]))
+    return list(zip(inc.get("models") or [inc["model"]] * n,
+                    inc.get("stiffness_ratios") or [inc["stiffness_ratio"]] * n))
+
+
 def _check_inclusions(s: dict) -> None:
-    """Several inclusions: inside the domain, apart, rigid; orders only with several."""
+    """Several inclusions: inside the domain, apart, one entry each; orders only with several."""
     inc, net, load = s["inclusion"], s["network"], s["load"]
     inc["centers"] = [[float(x) for x in c] for c in inc["centers"]]
     several = len(inc["centers"]) > 1
@@ -494,9 +513,11 @@ def _check_inclusions(s: dict) -> None:
             if math.dist(a, b) - ra - rb <= 2 * net["min_segment"]:
                 raise SceneError("inclusion.centers", "inclusions must be more than 2 "
                                  "network.min_segment apart (surface to surface)", [b, a])
-    if several and inc["model"] != "rigid":
-        raise SceneError("inclusion.model", "several inclusions are rigid (the compliant "
-                         "disk is built for one inclusion)", inc["model"])
+    for key in ("models", "stiffness_ratios"):
+        if inc[key] and (len(inc[key]) != len(inc["centers"]) or not several):
+            raise SceneError(f"inclusion.{key}", "needs several inclusions: one entry per "
+                             "inclusion.centers entry", inc[key])
+    inc["stiffness_ratios"] = [float(x) for x in inc["stiffness_ratios"]]
     ratios = inc["strain_ratios"]
     if ratios and (len(ratios) != len(inc["centers"]) or not several or max(ratios) == 0):
         raise SceneError("inclusion.strain_ratios", "needs several inclusions: one ratio per "

@@ -116,7 +116,16 @@ def test_empty_scene_is_refused(tmp_path):
     ("inclusion.centers=[0, 0]", "inclusion.centers"),
     ("inclusion.centers=[[10.5, 0]]", "inclusion.centers"),          # leaves the domain
     ("inclusion.centers=[[-1, 0], [1.05, 0]]", "inclusion.centers"),  # overlap
-    (("inclusion.centers=[[-2, 0], [2, 0]]", "inclusion.model='compliant'"), "inclusion.model"),
+    ("inclusion.models=['compliant']", "inclusion.models"),             # one inclusion
+    (("inclusion.centers=[[-2, 0], [2, 0]]", "inclusion.models=['rigid']"), "inclusion.models"),
+    (("inclusion.centers=[[-2, 0], [2, 0]]", "inclusion.models=['rigid', 'soft']"),
+     "inclusion.models"),
+    (("inclusion.centers=[[-2, 0], [2, 0]]", "inclusion.stiffness_ratios=[1e8, 0]"),
+     "inclusion.stiffness_ratios"),
+    (("inclusion.centers=[[-2, 0], [2, 0]]", "inclusion.stiffness_ratios=[1e8]"),
+     "inclusion.stiffness_ratios"),
+    (("inclusion.centers=[[-2, 0], [2, 0]]", "inclusion.models=['rigid', 'compliant']",
+      "probe.enabled=true"), "probe.enabled"),
     ("load.contract_order=listed", "load.contract_order"),            # one inclusion
     ("inclusion.strain_ratios=[1, 0]", "inclusion.strain_ratios"),     # one inclusion
     ("inclusion.diameters=[2, 1]", "inclusion.diameters"),             # one inclusion

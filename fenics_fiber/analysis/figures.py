@@ -27,6 +27,7 @@ from fenics_fiber.analysis.run_metrics import (  # noqa: E402
 from fenics_fiber.io.files import DamagedFile, load_arrays, read_json, verify  # noqa: E402
 from fenics_fiber.io.results import lookup  # noqa: E402
 from fenics_fiber.io.study_files import read_study  # noqa: E402
+from fenics_fiber.scene import inclusion_models  # noqa: E402
 
 ROUND_OFF = 1e-9        # L_f: per-fiber defects below this are drawn as none (round-off)
 H = tuple(str(h) for h in m.REGIONS)      # region keys of the metrics documents
@@ -43,7 +44,9 @@ def inclusions_text(s: dict) -> str:
     centers = inc.get("centers", [[0.0, 0.0]])
     if len(centers) == 1:
         return f"inclusion {inc['model']}"
-    return (f"{len(centers)} {inc['model']} inclusions at {centers} (contracted "
+    kinds = [m if m == "rigid" else f"compliant {r:g}" for m, r in inclusion_models(inc)]
+    kind = kinds[0] if len(set(kinds)) == 1 else "/".join(kinds)
+    return (f"{len(centers)} {kind} inclusions at {centers} (contracted "
             f"{load.get('contract_order')}, recovered {load.get('recover_order')})")
 
 

@@ -10,6 +10,7 @@ same DIR reuses, resumes or extends what is there and verified (fenics_fiber.bra
 """
 from __future__ import annotations
 
+import dataclasses
 import time
 from pathlib import Path
 
@@ -42,7 +43,7 @@ from fenics_fiber.network.files import save_network
 from fenics_fiber.network.graph import nearest_circle
 from fenics_fiber.network.mesh import ATTACHMENT_TAG, mesh_network
 from fenics_fiber.network.statistics import statistics as network_statistics
-from fenics_fiber.scene import LEVEL_DECIMALS, run_identity
+from fenics_fiber.scene import LEVEL_DECIMALS, inclusion_models, run_identity
 from fenics_fiber.solver.continuation import Continuation
 from fenics_fiber.solver.records import ContinuationError, State, Stats
 from fenics_fiber.solver.stability import CERTIFICATE_METHOD
@@ -81,11 +82,10 @@ class NetworkModel:
         self.ratios = np.array(inc["strain_ratios"] or [1.0] * len(self.centers))
         self.drive(range(len(self.centers)))
         self.g = dolfinx.fem.Function(V)
-        self.ports = None
-        if inc["model"] == "rigid":
-            self.bcs = [dolfinx.fem.dirichletbc(self.g, self.attached_blocks)]
-        else:
-            self.bcs = []
+        self.models = inclusion_models(inc)
+        rigid = np.array([m == "rigid" for m, _ in self.models])[self.attached_owner]
+        self.bcs = [dolfinx.fem.dirichletbc(self.g, self.attached_blocks[rigid])] \
+            if rigid.any() else []
         if p["boundary"] == "clamped":
             vx = compat.vertex_coordinates_by_vertex(self.mesh)
             edge = np.flatnonzero(np.abs(vx).max(axis=1) > 0.5 * self.net.domain_size - 0.5)
@@ -93,9 +93,13 @@ class NetworkModel:
             self.bcs.append(dolfinx.fem.dirichletbc(dolfinx.fem.Function(V),
                                                     self.clamped_blocks))
         self._fibers(meshes.fiber_cells, X)
-        if inc["model"] == "compliant":
-            self._compliant(inc, comm)
-        self.terms = [self.ports] if self.ports is not None else []
+        t0 = time.perf_counter()
+        self.ports = [self._compliant(k, ratio, inc, comm)
+                      for k, (model, ratio) in enumerate(self.models) if model == "compliant"
+                      and (self.net.attachment_owner() == k).any()]
+        if self.ports:
+            self.timing["inclusion"] = time.perf_counter() - t0
+        self.terms = list(self.ports)
         self.links = self.events = None
         if scene["mechanisms.formation"]["enabled"]:
             self._link_mechanisms()
@@ -113,22 +117,25 @@ class NetworkModel:
                                  self.net.segments, EI, formation, s["mechanisms.rupture"])
         self.terms.append(self.links)
 
-    def _compliant(self, inc, comm):
-        """Port stiffness of the elastic disk at the attachment nodes (fenics_fiber.inclusion)."""
+    def _compliant(self, k: int, ratio: float, inc: dict, comm):
+        """The port energy of compliant inclusion k (fenics_fiber.model.inclusion): its elastic
+        disk condensed at its attachment nodes, contracting with its own strain."""
         from fenics_fiber.model.inclusion import PortEnergy, port_stiffness
-        t0 = time.perf_counter()
-        S = port_stiffness(self.net, inc["stiffness_ratio"], self.scene["material"]["EA"],
-                           inc["poisson"], comm, inc["mesh_size"] or None)
-        blocks = self.node_block[self.net.attachment]
+        c = self.centers[k]
+        own = self.net.attachment[self.net.attachment_owner() == k]
+        disk = dataclasses.replace(self.net, center=tuple(c), radius=float(self.radii[k]),
+                                   attachment=own, centers=None, radii=None)
+        S = port_stiffness(disk, ratio, self.scene["material"]["EA"], inc["poisson"], comm,
+                           inc["mesh_size"] or None)
+        blocks = self.node_block[own]
         dofs = (3 * blocks[:, None] + np.arange(3)).ravel().astype(np.int32)
-        rel = self.net.nodes[self.net.attachment] - self.c
+        rel = self.net.nodes[own] - c
 
         def target(eps):
             q = np.zeros((len(blocks), 3))
-            q[:, :2] = -eps * rel
+            q[:, :2] = -self.inclusion_strains(eps)[k] * rel
             return q.ravel()
-        self.ports = PortEnergy(dofs, S, target)
-        self.timing["inclusion"] = time.perf_counter() - t0
+        return PortEnergy(dofs, S, target)
 
     def attachment_forces(self, cont) -> np.ndarray:
         """(attachment dof blocks, 2): the internal force of the fibers and cross-links at
@@ -311,11 +318,7 @@ class NetworkModel:
                           "contour_length"]
                          + (["axial_force_output"] if s["output"]["xdmf"] else []),
                 "supports": f"{s['network']['boundary']} outer boundary",
-                "loads": [f"rigid inclusion{'s' if len(self.centers) > 1 else ''}: "
-                          "prescribed radial contraction at "
-                          f"{len(self.net.attachment)} attachment nodes"]
-                         if s["inclusion"]["model"] == "rigid"
-                         else ["thermal contraction of the elastic inclusion"],
+                "loads": self._load_text(),
                 "stability": CERTIFICATE_METHOD if s["solver"]["stability"]
                              else "off",
                 "stabilisation": s["solver"]["stabilisation"],
@@ -329,14 +332,34 @@ class NetworkModel:
                            + list(LINK_MEASURES if self.links is not None else ()),
                 "mechanisms": self.mechanisms()}
 
+    def _load_text(self) -> list[str]:
+        """effects.loads: how the inclusions are driven."""
+        rigid = [m == "rigid" for m, _ in self.models]
+        out = []
+        if any(rigid):
+            nodes = int(np.isin(self.attached_owner, np.flatnonzero(rigid)).sum())
+            out.append(f"rigid inclusion{'s' if sum(rigid) > 1 else ''}: prescribed radial "
+                       f"contraction at {nodes} attachment nodes")
+        if not all(rigid):
+            out.append(f"thermal contraction of the elastic inclusion"
+                       f"{'s' if len(rigid) - sum(rigid) > 1 else ''}")
+        return out
+
     def _inclusion_text(self) -> str:
-        """effects.inclusion: the model, and what it was built of."""
-        inc = self.scene["inclusion"]
-        if inc["model"] == "compliant":
-            return (f"compliant (stiffness ratio {inc['stiffness_ratio']:g}, condensed at "
-                    f"{len(self.net.attachment)} ports)")
-        return (f"{len(self.centers)} rigid inclusions at {self.centers.tolist()}, diameters "
-                f"{(2 * self.radii).tolist()}" if len(self.centers) > 1 else "rigid")
+        """effects.inclusion: the model of each inclusion, and what it was built of."""
+        ports = iter(self.ports)
+        texts = [f"compliant (stiffness ratio {ratio:g}, condensed at "
+                 f"{len(next(ports).dofs) // 3} ports)"
+                 if model == "compliant" and (self.attached_owner == k).any() else
+                 "compliant (no ports)" if model == "compliant" else "rigid"
+                 for k, (model, ratio) in enumerate(self.models)]
+        if len(self.centers) == 1:
+            return texts[0]
+        if len(set(texts)) == 1 and texts[0] == "rigid":
+            return (f"{len(self.centers)} rigid inclusions at {self.centers.tolist()}, "
+                    f"diameters {(2 * self.radii).tolist()}")
+        return "; ".join(f"inclusion {k + 1} at {c}, diameter {2 * r:g}: {t}" for k, (c, r, t)
+                         in enumerate(zip(self.centers.tolist(), self.radii, texts)))
 
     def mechanisms(self) -> list[str]:
         """The mechanisms built for this scene."""

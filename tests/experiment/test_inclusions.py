@@ -109,3 +109,58 @@ def test_inclusions_of_two_diameters(tmp_path):
     assert doc["states"][-1]["energy"] < 1e-20 and not doc["states"][-1]["flagged"]
     m = json.loads((tmp_path / "sizes" / "metrics.json").read_text())
     assert m["levels"][0]["contracted"]["between"]["1-2"]["band"]["segments"] > 0
+
+
+def contracted_w(out, doc):
+    from fenics_fiber.io.files import load_arrays
+    last = [s for s in doc["states"] if s["eps_r"] == 0.2][0]
+    return load_arrays(out / last["state_file"], last["state_sha256"])["w"], last
+
+
+def test_compliant_inclusions_converge_to_the_rigid_pair(runs, tmp_path):
+    """Two compliant disks (inclusion.models): each condensed at its own ports, contracting
+    with its own strain; as their stiffness grows the contracted state approaches the rigid
+    pair's as 1 / stiffness, and the net forces on them still cancel (the matrix is free)."""
+    rigid, _ = contracted_w(*runs["together"])
+    diffs = {}
+    for ratio in (1e2, 1e5):
+        out = tmp_path / f"c{ratio:g}"
+        doc = run(out, "inclusion.models=['compliant', 'compliant']",
+                  f"inclusion.stiffness_ratio={ratio}", "load.recovery=false")
+        assert all(s["certified"] for s in doc["states"])
+        assert doc["effects"]["inclusion"].count("compliant (stiffness ratio") == 2
+        w, state = contracted_w(out, doc)
+        forces = np.array(state["inclusion_forces"])
+        assert np.abs(forces.sum(axis=0)).max() <= 1e-9 * np.abs(forces).max()
+        diffs[ratio] = np.abs(w - rigid).max()
+    assert diffs[1e2] > 1e-4
+    assert diffs[1e5] / diffs[1e2] == pytest.approx(1e-3, rel=0.2)
+
+
+def test_a_rigid_and_a_soft_inclusion(runs, tmp_path):
+    """inclusion.models ['rigid', 'compliant'] with stiffness_ratios [1e8, 1e2]: the rigid one
+    keeps its attachment nodes on its contracted circle exactly; the soft one lags behind
+    its own (the fibers hold it back: by 7e-6 in strain here, for a disk of modulus
+    1e2 EA / L_f^2) and the run recovers to the reference."""
+    from fenics_fiber import scene
+    from fenics_fiber.experiment.network_program import NetworkModel
+    from fenics_fiber.network.files import load_network
+    out = tmp_path / "mixed"
+    doc = run(out, "inclusion.models=['rigid', 'compliant']",
+              "inclusion.stiffness_ratios=[1e8, 1e2]")
+    net = load_network(out / "network.geom.json")
+    w, _ = contracted_w(out, doc)
+    rigid, _ = contracted_w(*runs["together"])
+    model = NetworkModel(scene.load(SCENES / "two-inclusions.toml",
+                                    [*SETS, f"network.file='{out / 'network.geom.json'}'"]))
+    u = w.reshape(-1, 3)[model.node_block[net.attachment], :2]
+    u_rigid = rigid.reshape(-1, 3)[model.node_block[net.attachment], :2]
+    owner = net.attachment_owner()
+    rel = net.nodes[net.attachment] - net.inclusion_centers()[owner]
+    assert np.abs(u[owner == 0] + 0.2 * rel[owner == 0]).max() < 1e-14
+    two = owner == 1
+    strain = np.einsum("ij,ij->i", -u[two], rel[two]) / np.hypot(*rel[two].T)**2
+    strain_rigid = np.einsum("ij,ij->i", -u_rigid[two], rel[two]) / np.hypot(*rel[two].T)**2
+    assert strain_rigid == pytest.approx(0.2, abs=1e-12)
+    assert 1e-6 < 0.2 - strain.mean() < 1e-4       # the fibers hold the soft disk back
+    assert doc["states"][-1]["energy"] < 1e-20 and not doc["states"][-1]["flagged"]
