@@ -83,6 +83,9 @@ LEVEL_DECIMALS = 4      # branches are named by their level to this many decimal
 MAX_SEED = 2**32 - 1
 
 
+PROBE_STATES = ("virgin", "contracted", "recovered")
+
+
 def _levels_ok(v) -> bool:
     if not (1 <= len(v) <= 100 and all(isinstance(x, (int, float)) and not isinstance(x, bool)
                                        and math.isfinite(x) and 0 < x < 1 for x in v)):
@@ -174,6 +177,15 @@ SCHEMA: dict[str, dict[str, Field]] = {
                                    isinstance(x, (int, float)) and not isinstance(x, bool)
                                    and 0 <= x <= 1 for x in v),
                                "a list of numbers in [0, 1], one per inclusion centre"),
+        "levels": Field(list, [], "several inclusions: each one's own level program, a list "
+                        "per inclusion of its strain at each of load.levels (between levels "
+                        "and back to 0 it follows the straight lines between them; empty: "
+                        "strain_ratios x eps_r)",
+                        lambda v: len(v) <= 20 and all(
+                            isinstance(p, list) and 1 <= len(p) <= 100 and all(
+                                isinstance(x, (int, float)) and not isinstance(x, bool)
+                                and 0 <= x < 1 for x in p) for p in v),
+                        "a list of lists of strains in [0, 1), one list per inclusion centre"),
         "models": Field(list, [], "several inclusions: each one's model, 'rigid' or "
                         "'compliant' (empty: all inclusion.model)",
                         lambda v: len(v) <= 20 and all(x in ("rigid", "compliant") for x in v),
@@ -366,11 +378,17 @@ SCHEMA: dict[str, dict[str, Field]] = {
         "event_tolerance": _event_tolerance("rupture"),
     },
     "probe": {
-        "enabled": Field(bool, False, "networks: probe stiffness of the virgin matrix and of "
-                         "every recovered state (two extra solves at eps_r +- probe.strain each; "
-                         "rigid inclusion, static path)"),
+        "enabled": Field(bool, False, "networks: probe stiffness of the states of probe.at "
+                         "(two extra solves at eps_r +- probe.strain each; rigid inclusions, "
+                         "static path)"),
         "strain": _num("probe: the radial strain step d of the central differences", 0.01, 0.0,
                        0.1, open_lo=True),
+        "at": Field(list, ["virgin", "recovered"], "probe: which states: virgin (the "
+                    "reference), contracted (every state with all inclusions at a level, of "
+                    "every contraction branch), recovered (the end of every recovery)",
+                    lambda v: 1 <= len(v) == len(set(v)) and all(
+                        x in PROBE_STATES for x in v),
+                    "a list of distinct entries of " + ", ".join(PROBE_STATES)),
     },
     "output": {
         "xdmf": Field(bool, True, "write u, theta, axial force per accepted step to XDMF"),
@@ -466,8 +484,10 @@ def _check_consistency(s: dict) -> None:
         _check_inclusions(s)
     if s["probe"]["enabled"] and not (
             g["type"] == "network" and s["solver"]["path"] == "static"
-            and all(m == "rigid" for m, _ in inclusion_models(s["inclusion"]))):
-        raise SceneError("probe.enabled", "needs a network with the rigid inclusion on the "
+            and all(m == "rigid" for m, _ in inclusion_models(s["inclusion"]))
+            and not s["inclusion"]["levels"]):
+        raise SceneError("probe.enabled", "needs a network with rigid inclusions whose "
+                         "strains are proportional to eps_r (no inclusion.levels) on the "
                          "static path")
     if load["unload"] and load["type"] not in ("tip_force", "compression"):
         raise SceneError("load.unload", "is defined for the tip_force and compression loads")
@@ -523,6 +543,7 @@ def _check_inclusions(s: dict) -> None:
         raise SceneError("inclusion.strain_ratios", "needs several inclusions: one ratio per "
                          "inclusion.centers entry, not all 0", ratios)
     inc["strain_ratios"] = [float(x) for x in ratios]
+    _check_inclusion_levels(s)
     ordered = [k for k in ("contract_order", "recover_order") if load[k] != "together"]
     if ordered and not several:
         raise SceneError(f"load.{ordered[0]}", "orders need several inclusion.centers")
@@ -530,6 +551,30 @@ def _check_inclusions(s: dict) -> None:
                     or s["solver"]["path"] != "static"):
         raise SceneError(f"load.{ordered[0]}", "is for the contraction_recovery program on "
                          "the static path")
+
+
+def _check_inclusion_levels(s: dict) -> None:
+    """inclusion.levels: a program per inclusion, as long as load.levels, for the programs
+    whose levels are load.levels."""
+    inc, load = s["inclusion"], s["load"]
+    programs = inc["levels"]
+    if not programs:
+        return
+    if len(programs) != len(inc["centers"]) or len(programs) < 2:
+        raise SceneError("inclusion.levels", "needs several inclusions: one list per "
+                         "inclusion.centers entry", programs)
+    if any(len(p) != len(load["levels"]) for p in programs):
+        raise SceneError("inclusion.levels", f"each list needs one strain per load.levels "
+                         f"entry ({len(load['levels'])})", programs)
+    if inc["strain_ratios"]:
+        raise SceneError("inclusion.levels", "replaces inclusion.strain_ratios: give one of "
+                         "them")
+    if max(max(p) for p in programs) == 0:
+        raise SceneError("inclusion.levels", "all 0: no inclusion contracts", programs)
+    if load["program"] == "train_sweep":
+        raise SceneError("inclusion.levels", "is for the contraction_recovery and cycles "
+                         "programs (train_sweep's training level is not a load.levels entry)")
+    inc["levels"] = [[float(x) for x in p] for p in programs]
 
 
 def _check_link_mechanisms(s: dict) -> None:

@@ -117,6 +117,19 @@ def test_empty_scene_is_refused(tmp_path):
     ("inclusion.centers=[[10.5, 0]]", "inclusion.centers"),          # leaves the domain
     ("inclusion.centers=[[-1, 0], [1.05, 0]]", "inclusion.centers"),  # overlap
     ("inclusion.models=['compliant']", "inclusion.models"),             # one inclusion
+    ("inclusion.levels=[[0.1]]", "inclusion.levels"),                   # one inclusion
+    (("inclusion.centers=[[-2, 0], [2, 0]]", "load.levels=[0.1, 0.2]",
+      "inclusion.levels=[[0.1, 0.2], [0.1]]"), "inclusion.levels"),     # too short
+    (("inclusion.centers=[[-2, 0], [2, 0]]", "load.levels=[0.1]",
+      "inclusion.levels=[[0.1], [1.0]]"), "inclusion.levels"),          # collapses
+    (("inclusion.centers=[[-2, 0], [2, 0]]", "load.levels=[0.1]",
+      "inclusion.levels=[[0], [0]]"), "inclusion.levels"),
+    (("inclusion.centers=[[-2, 0], [2, 0]]", "load.levels=[0.1]",
+      "inclusion.levels=[[0.1], [0.1]]", "inclusion.strain_ratios=[1, 1]"), "inclusion.levels"),
+    (("inclusion.centers=[[-2, 0], [2, 0]]", "load.levels=[0.1]",
+      "inclusion.levels=[[0.1], [0.1]]", "load.program=train_sweep"), "inclusion.levels"),
+    (("inclusion.centers=[[-2, 0], [2, 0]]", "load.levels=[0.1]",
+      "inclusion.levels=[[0.1], [0.1]]", "probe.enabled=true"), "probe.enabled"),
     (("inclusion.centers=[[-2, 0], [2, 0]]", "inclusion.models=['rigid']"), "inclusion.models"),
     (("inclusion.centers=[[-2, 0], [2, 0]]", "inclusion.models=['rigid', 'soft']"),
      "inclusion.models"),

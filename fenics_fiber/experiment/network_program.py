@@ -80,6 +80,7 @@ class NetworkModel:
         self.attached_owner = nearest_circle(at, self.centers, self.radii)
         self.attached_offsets = at - self.centers[self.attached_owner]
         self.ratios = np.array(inc["strain_ratios"] or [1.0] * len(self.centers))
+        self.programs = self._level_programs(inc["levels"], scene["load"]["levels"])
         self.drive(range(len(self.centers)))
         self.g = dolfinx.fem.Function(V)
         self.models = inclusion_models(inc)
@@ -192,10 +193,26 @@ class NetworkModel:
         self.moving = np.isin(np.arange(n), list(moving))
         self.held = np.zeros(n) if held is None else np.asarray(held, float)
 
+    @staticmethod
+    def _level_programs(programs: list, levels: list):
+        """inclusion.levels as interpolation tables (load parameter, strain of each
+        inclusion), from 0 through the sorted load.levels; None when not given."""
+        if not programs:
+            return None
+        order = np.argsort(levels)
+        return (np.concatenate([[0.0], np.asarray(levels, float)[order]]),
+                np.array([np.concatenate([[0.0], np.asarray(p, float)[order]])
+                          for p in programs]))
+
     def inclusion_strains(self, eps: float) -> np.ndarray:
-        """The strain of every inclusion at load parameter eps: its strain ratio times eps
-        (moving) or times its held value."""
-        return self.ratios * np.where(self.moving, eps, self.held)
+        """The strain of every inclusion at load parameter eps, applied to eps (moving) or
+        to its held value: its strain ratio times it, or its own level program
+        (inclusion.levels) interpolated at it."""
+        x = np.where(self.moving, eps, self.held)
+        if self.programs is None:
+            return self.ratios * x
+        xp, fp = self.programs
+        return np.array([np.interp(xi, xp, f) for xi, f in zip(x, fp)])
 
     def set_load(self, eps: float):
         """Prescribe each rigid inclusion's displacement u = -eps_i (X - c_i), theta = 0 at
@@ -563,25 +580,41 @@ class NetworkProgram:
         return doc if probes is None else doc | {"probes": probes}
 
     def probes(self, records: list) -> list[dict]:
-        """Probe stiffness (experiment/probe.py) of the virgin matrix and of every recovered
-        state; computed anew at every invocation (two solves each)."""
-        strain = self.scene["probe"]["strain"]
-        virgin = {"w": np.zeros_like(self.cont.x.array)}
-        out = [{"at": "virgin", "level": None,
-                **probe(self.model, self.cont, virgin, 0.0, strain)}]
-        for r in records:
-            if r["phase"] == "recovery" and r["status"] == "complete":
-                last = r["states"][-1]
-                out.append({"at": "recovered", "level": r["level"],
-                            **program_tags(r),
-                            **probe(self.model, self.cont, self.store.load_state(last),
-                                    last["eps_r"], strain)})
+        """Probe stiffness (experiment/probe.py) of the states of probe.at, in the order
+        virgin, contracted, recovered; computed anew at every invocation (two solves each)."""
+        strain, at = self.scene["probe"]["strain"], self.scene["probe"]["at"]
+        out = []
+        if "virgin" in at:
+            virgin = {"w": np.zeros_like(self.cont.x.array)}
+            out.append({"at": "virgin", "level": None,
+                        **probe(self.model, self.cont, virgin, 0.0, strain)})
+        for phase, name in (("contraction", "contracted"), ("recovery", "recovered")):
+            if name not in at:
+                continue
+            for r in records:
+                if r["phase"] == phase and r["status"] == "complete":
+                    for state in self._probed_states(r):
+                        level = r["level"] if phase == "recovery" else state["eps_r"]
+                        out.append({"at": name, "level": level, **program_tags(r),
+                                    **probe(self.model, self.cont,
+                                            self.store.load_state(state), state["eps_r"],
+                                            strain)})
         for p in out:
             self.progress(f"  probe ({p['at']}{'' if p['level'] is None else ' ' + str(p['level'])}"
                           f"): stiffness {p['stiffness']:.6g} (energy: "
                           f"{p['stiffness_from_energy']:.6g}), "
                           f"{'certified' if p['certified'] else 'NOT certified'}")
         return out
+
+    def _probed_states(self, record: dict) -> list[dict]:
+        """The states of a branch that are probed: a recovery's end; of the contraction
+        through every level its state at each level, of a later contraction branch its end;
+        a contracted state only with every inclusion at the level."""
+        if record["phase"] == "recovery":
+            return record["states"][-1:]
+        states = record["states"] if record["name"] == "contraction" else record["states"][-1:]
+        return [s for s in states if s["eps_r"] in self.levels and np.array_equal(
+            s.get("inclusion_strains", [s["eps_r"]]), self.model.ratios * s["eps_r"])]
 
     def contract(self) -> dict:
         """Phase 1: the contraction from the reference through every level."""

@@ -254,8 +254,8 @@ PROBE_VALUES = ("stiffness", "stiffness_from_energy", "force", "energy", "certif
 
 
 def _probes(probes: list) -> list:
-    """The seeds' probes grouped by what was probed (virgin, or a recovered state by its
-    level, stage and cycle): `n_seeds` and the combined values."""
+    """The seeds' probes grouped by what was probed (virgin, or a contracted or recovered
+    state by its level, stage and cycle): `n_seeds` and the combined values."""
     groups = {}
     for p in probes:
         groups.setdefault(tuple(p.get(k) for k in PROBE_KEYS), []).append(p)

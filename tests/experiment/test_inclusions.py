@@ -164,3 +164,27 @@ def test_a_rigid_and_a_soft_inclusion(runs, tmp_path):
     assert strain_rigid == pytest.approx(0.2, abs=1e-12)
     assert 1e-6 < 0.2 - strain.mean() < 1e-4       # the fibers hold the soft disk back
     assert doc["states"][-1]["energy"] < 1e-20 and not doc["states"][-1]["flagged"]
+
+
+def test_each_inclusion_its_own_level_program(tmp_path):
+    """inclusion.levels [[0.1, 0.2], [0.2, 0.1]]: the second inclusion contracts to 20% at the
+    first level and relaxes to 10% at the second, on straight lines between the levels. The
+    elastic state at the second level equals the one reached with strain ratios [1, 0.5] (the
+    same strains by another path) to solver tolerance, and every recovery ends at the
+    reference."""
+    sets = ["load.levels=[0.1, 0.2]", "load.record_every=0.05"]
+    doc = run(tmp_path / "own", *sets, "inclusion.levels=[[0.1, 0.2], [0.2, 0.1]]")
+    strains = {s["eps_r"]: s["inclusion_strains"] for s in doc["states"]
+               if s["phase"] == "contraction"}
+    assert strains[0.05] == [0.05, 0.1] and strains[0.1] == [0.1, 0.2]
+    assert strains[0.15] == pytest.approx([0.15, 0.15], abs=1e-15)
+    assert strains[0.2] == [0.2, 0.1]
+    ends = [s for s in doc["states"] if s["eps_r"] == 0.0 and s["phase"] == "recovery"]
+    assert len(ends) == 2 and all(s["energy"] < 1e-20 and not s["flagged"] for s in ends)
+    ratio = run(tmp_path / "ratio", *sets, "inclusion.strain_ratios=[1, 0.5]",
+                "load.recovery=false")
+    w_own, s_own = contracted_w(tmp_path / "own", doc)
+    w_ratio, s_ratio = contracted_w(tmp_path / "ratio", ratio)
+    assert s_own["inclusion_strains"] == s_ratio["inclusion_strains"] == [0.2, 0.1]
+    assert np.abs(w_own - w_ratio).max() < 1e-8
+    assert s_own["energy"] == pytest.approx(s_ratio["energy"], rel=1e-9)

@@ -1,5 +1,6 @@
 """Probe stiffness against exact answers: a star of straight radial fibers between the rigid
-inclusion and a clamped outer boundary (k = n EA R^2 / l exactly, geometrically exact bars);
+inclusion and a clamped outer boundary (k = n EA R^2 / l exactly, geometrically exact bars,
+virgin, contracted and recovered);
 on a network, the force difference equals the energy's second difference, and with the elastic
 model the recovered matrix probes as the virgin one."""
 import json
@@ -37,24 +38,33 @@ def star(path):
 
 
 def test_star_of_radial_fibers_has_the_analytic_radial_stiffness(tmp_path):
+    """A straight bar's axial strain is exactly its stretch, so W = n EA R^2 eps^2 / (2 L) at
+    every eps: the contracted state at 20% has the same stiffness and the force k eps."""
     doc = run(tmp_path / "out", f"network.file={star(tmp_path / 'star.geom.json')}",
-              "network.boundary=clamped", "load.levels=[0.2]")
+              "network.boundary=clamped", "load.levels=[0.2]",
+              "probe.at=['virgin', 'contracted', 'recovered']")
     exact = N_FIBERS * 1.0 * R**2 / L           # EA = 1
+    assert [p["at"] for p in doc["probes"]] == ["virgin", "contracted", "recovered"]
     for p in doc["probes"]:
         assert p["stiffness"] == pytest.approx(exact, rel=1e-9)
         assert p["stiffness_from_energy"] == pytest.approx(exact, rel=1e-9)
-        assert p["force"] == pytest.approx(0.0, abs=1e-12)
+        assert p["force"] == pytest.approx(exact * p["eps_r"], rel=1e-9, abs=1e-12)
         assert p["certified"]
+    for p in doc["probes"][::2]:
         # the expansion compresses each fiber by EA d R / L = 2.8e-3 > its clamped Euler load
         # 4 pi^2 EI / L^2 = 3.0e-4: the straight state it probes is certified, but unstable
         assert p["points"]["plus"]["stable"] and not p["points"]["minus"]["stable"]
-    assert [p["at"] for p in doc["probes"]] == ["virgin", "recovered"]
+    assert doc["probes"][1]["eps_r"] == doc["probes"][1]["level"] == 0.2
 
 
 def test_network_probe_is_consistent_and_elastic_recovery_probes_as_virgin(tmp_path):
-    doc = run(tmp_path / "out", "network.domain_size=10", "load.levels=[0.2, 0.4]")
-    virgin, *recovered = doc["probes"]
+    doc = run(tmp_path / "out", "network.domain_size=10", "load.levels=[0.2, 0.4]",
+              "probe.at=['virgin', 'contracted', 'recovered']")
+    virgin, *contracted, = [p for p in doc["probes"] if p["at"] != "recovered"]
+    recovered = [p for p in doc["probes"] if p["at"] == "recovered"]
     assert len(recovered) == 2 and virgin["stiffness"] > 0
+    assert [p["eps_r"] for p in contracted] == [0.2, 0.4]
+    assert all(p["stiffness"] != pytest.approx(virgin["stiffness"], rel=1e-3) for p in contracted)
     for p in doc["probes"]:
         assert p["certified"]
         # O(d^2) agreement of the two central differences (d = 0.01)
