@@ -585,8 +585,6 @@ def _check_link_mechanisms(s: dict) -> None:
         key = f"mechanisms.{name}.enabled"
         if s["geometry"]["type"] != "network":
             raise SceneError(key, "needs geometry.type = 'network'")
-        if s["solver"]["path"] != "static":
-            raise SceneError(key, "works on the static path only (solver.path = 'static')")
     if rupture["enabled"] and not formation["enabled"]:
         raise SceneError("mechanisms.rupture.enabled", "breaks formed cross-links only, so it "
                          "needs mechanisms.formation.enabled = true")

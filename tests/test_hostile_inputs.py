@@ -99,8 +99,6 @@ def test_empty_scene_is_refused(tmp_path):
     ("mechanisms.formation.event_tolerance=0.5", "mechanisms.formation.event_tolerance"),
     ("mechanisms.rupture.critical_force=-1", "mechanisms.rupture.critical_force"),
     ("mechanisms.rupture.enabled=true", "mechanisms.rupture.enabled"),
-    (("mechanisms.formation.enabled=true", "solver.path='dynamic'"),
-     "mechanisms.formation.enabled"),
     ("probe.strain=0", "probe.strain"),
     ("probe.strain=nan", "probe.strain"),
     (("probe.enabled=true", "inclusion.model='compliant'"), "probe.enabled"),

@@ -18,6 +18,7 @@ import numpy as np
 import ufl
 
 from fenics_fiber import compat
+from fenics_fiber.solver.events import MAX_EVENTS_PER_LOAD
 
 
 def lumped_mass(forms, rho_A: float, rho_I: float) -> np.ndarray:
@@ -72,11 +73,65 @@ class DynamicPath:
         """1/2 v^T M v of the last time step's velocity."""
         return 0.5 * float(v @ (self.mass * v))
 
+    def _set_step(self, step: tuple, dt: float) -> float:
+        """Set the backward-Euler step of length dt from step = (x_n, v_n, t_n, start, end):
+        its anchor and inertia coefficient; returns its load."""
+        x_n, v, t, start, end = step
+        o, p = self.o, self.cont.problem
+        p.anchor.array[:] = x_n + v / (1.0 / dt + o["damping"])
+        p.mu = 1.0 / dt**2 + o["damping"] / dt
+        return start + (end - start) * smoothstep((t + dt) / o["ramp_time"])
+
+    def _locate(self, step: tuple, dt: float) -> tuple[float, float]:
+        """The step length, within event_tolerance x dt, at whose end an event criterion is
+        first exceeded (the step of length dt exceeds it, its start does not): bisection
+        on the step length, each trial solved from the step's start. Leaves cont at that
+        step's converged state; returns (its length, its load)."""
+        cont, x_n = self.cont, step[0]
+        lo, hi, x_hi = 0.0, dt, cont.x.array.copy()
+        while hi - lo > cont.event_hook.tolerance * dt:
+            mid = 0.5 * (lo + hi)
+            cont.x.array[:] = x_n
+            ok, n = cont.solve_at(self._set_step(step, mid))
+            self.stats["newton_iterations"] += n
+            if not ok:                   # keep the shortest exceeded step found
+                break
+            if cont.event_hook.excess(cont) <= 0:
+                lo = mid
+            else:
+                hi, x_hi = mid, cont.x.array.copy()
+        cont.x.array[:] = x_hi
+        load = self._set_step(step, hi)  # that step's own anchor: converged already
+        self.stats["newton_iterations"] += cont.solve_at(load)[1]
+        return hi, load
+
+    def _events(self, load: float, t: float) -> int:
+        """The event hook after a located time step (fenics_fiber.solver.events): while a
+        criterion is exceeded, apply the most overloaded event and solve the same time step
+        again (same anchor and inertia). Records carry the `time`; `located` is true: the
+        step was shortened to the event. Returns the Newton iterations of the re-solves."""
+        cont, hook, its = self.cont, self.cont.event_hook, 0
+        for _ in range(MAX_EVENTS_PER_LOAD):
+            if hook.excess(cont) <= 0:
+                return its
+            record = hook.apply(cont)
+            cont.terms_changed()
+            cont.stats.events.append({"event": record.get("kind", "event"), "load": load,
+                                      "located": True, "time": t,
+                                      **{k: v for k, v in record.items() if k != "kind"}})
+            ok, n = cont.solve_at(load)
+            its += n
+            if not ok:
+                raise RuntimeError(f"implicit dynamics: no convergence after an event at "
+                                   f"t = {t:.6g} s (eps_r {load:.6g})")
+        raise RuntimeError(f"implicit dynamics: more than {MAX_EVENTS_PER_LOAD} events at "
+                           f"t = {t:.6g} s (eps_r {load:.6g})")
+
     def ramp(self, start: float, end: float, on_state, record_every: float) -> dict:
         """Smooth-step ramp start -> end over ramp_time, hold hold_time; returns end info."""
         o, cont, p = self.o, self.cont, self.cont.problem
         t0_wall = time.perf_counter()
-        T, hold, dt0, alpha = o["ramp_time"], o["hold_time"], o["time_step"], o["damping"]
+        T, hold, dt0 = o["ramp_time"], o["hold_time"], o["time_step"]
         v = np.zeros_like(cont.x.array)
         t, next_record, next_hold = 0.0, record_every, T
         p.metric = self.metric
@@ -85,11 +140,9 @@ class DynamicPath:
             while t < T + hold - 1e-12:
                 dt = min(dt0, T + hold - t)
                 x_n = cont.x.array.copy()
+                step = (x_n, v, t, start, end)
                 for _ in range(8):
-                    c = 1.0 / dt**2 + alpha / dt
-                    p.anchor.array[:] = x_n + v / (1.0 / dt + alpha)
-                    p.mu = c
-                    load = start + (end - start) * smoothstep((t + dt) / T)
+                    load = self._set_step(step, dt)
                     ok, n = cont.solve_at(load)
                     self.stats["newton_iterations"] += n
                     if ok:
@@ -100,6 +153,9 @@ class DynamicPath:
                 else:
                     raise RuntimeError(f"implicit dynamics: no convergence at t = {t:.6g} s "
                                        f"(eps_r {load:.6g}) even with dt = {dt:.3g} s")
+                if cont.event_hook is not None and cont.event_hook.excess(cont) > 0:
+                    dt, load = self._locate(step, dt)
+                    self.stats["newton_iterations"] += self._events(load, t + dt)
                 v = (cont.x.array - x_n) / dt
                 t += dt
                 self.stats["time_steps"] += 1
