@@ -371,10 +371,24 @@ SCHEMA: dict[str, dict[str, Field]] = {
     },
     "mechanisms.rupture": {
         "enabled": Field(bool, False, "networks: a formed cross-link breaks when the force it "
-                         "transmits reaches critical_force (the network's own joints do not "
-                         "rupture); needs mechanisms.formation"),
+                         "transmits reaches critical_force; with applies_to = 'all' a joint "
+                         "of the network also releases a segment end by the criterion"),
         "critical_force": _num("rupture: breaking force in segment Euler loads pi^2 EI / L_f^2",
                                5.0, 0.0, 1e6, open_lo=True),
+        "applies_to": _choice("rupture: formed (formed cross-links only; needs "
+                              "mechanisms.formation) or all (also the network's joints: each "
+                              "segment end at a joint is its own node, welded to the others by "
+                              "links of mechanisms.formation.link_stiffness)", "formed",
+                              ("formed", "all")),
+        "criterion": _choice("rupture of a joint's segment end: axial (|N| >= N_c) or "
+                             "interaction ((N/N_c)^2 + (V/V_c)^2 + (M/M_c)^2 >= 1); N, V, M: "
+                             "the end's axial force, shear force and moment; formed links "
+                             "break by the magnitude of their force", "axial",
+                             ("axial", "interaction")),
+        "critical_shear": _num("rupture, interaction: V_c in segment Euler loads", 5.0, 0.0,
+                               1e6, open_lo=True),
+        "critical_moment": _num("rupture, interaction: M_c in EI / L_f", 1.0, 0.0, 1e6,
+                                open_lo=True),
         "event_tolerance": _event_tolerance("rupture"),
     },
     "probe": {
@@ -585,9 +599,10 @@ def _check_link_mechanisms(s: dict) -> None:
         key = f"mechanisms.{name}.enabled"
         if s["geometry"]["type"] != "network":
             raise SceneError(key, "needs geometry.type = 'network'")
-    if rupture["enabled"] and not formation["enabled"]:
-        raise SceneError("mechanisms.rupture.enabled", "breaks formed cross-links only, so it "
-                         "needs mechanisms.formation.enabled = true")
+    if rupture["enabled"] and not formation["enabled"] and rupture["applies_to"] == "formed":
+        raise SceneError("mechanisms.rupture.enabled", "with applies_to = 'formed' it breaks "
+                         "formed cross-links only, so it needs mechanisms.formation.enabled = "
+                         "true")
 
 
 def _run_settings(scene: dict) -> dict:

@@ -115,6 +115,9 @@ def test_empty_scene_is_refused(tmp_path):
     ("inclusion.centers=[[10.5, 0]]", "inclusion.centers"),          # leaves the domain
     ("inclusion.centers=[[-1, 0], [1.05, 0]]", "inclusion.centers"),  # overlap
     ("inclusion.models=['compliant']", "inclusion.models"),             # one inclusion
+    ("mechanisms.rupture.applies_to=joints", "mechanisms.rupture.applies_to"),
+    ("mechanisms.rupture.criterion=tresca", "mechanisms.rupture.criterion"),
+    ("mechanisms.rupture.critical_moment=0", "mechanisms.rupture.critical_moment"),
     ("inclusion.levels=[[0.1]]", "inclusion.levels"),                   # one inclusion
     (("inclusion.centers=[[-2, 0], [2, 0]]", "load.levels=[0.1, 0.2]",
       "inclusion.levels=[[0.1, 0.2], [0.1]]"), "inclusion.levels"),     # too short

@@ -65,7 +65,12 @@ def mechanisms_text(s: dict) -> str:
                 f"{formation['max_angle']:g} deg, link stiffness "
                 f"{formation['link_stiffness']:g}"
                 + (", crossings excluded" if formation["exclude_crossings"] else ""))
-    if rupture.get("enabled"):
+    if rupture.get("enabled") and rupture.get("applies_to", "formed") == "all":
+        out += (f"; rupture of links and joints, {rupture['criterion']} criterion, "
+                f"N_c {rupture['critical_force']:g} Euler loads"
+                + (f", V_c {rupture['critical_shear']:g}, M_c {rupture['critical_moment']:g}"
+                   " EI/L_f" if rupture["criterion"] == "interaction" else ""))
+    elif rupture.get("enabled"):
         out += f"; rupture of formed links at {rupture['critical_force']:g} Euler loads"
     return out
 

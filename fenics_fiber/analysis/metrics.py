@@ -169,7 +169,8 @@ def kde_density(points: np.ndarray, weights: np.ndarray, at: np.ndarray,
 def heterogeneity(points: np.ndarray, u: np.ndarray, inside, box, n: int = GRID) -> float:
     """chi: spectral energy of the fluctuations of the displacement field u of the points.
 
-    u is interpolated (linear, nearest outside the points' hull) on an n x n grid over box =
+    u is interpolated (linear, nearest outside the points' hull; nearest everywhere when the
+    points have no 2D hull: fewer than 3, or all on one line) on an n x n grid over box =
     (xmin, xmax, ymin, ymax); grid nodes outside the region (inside(x) false) take the
     region's mean. chi = sum over k != 0 of |u_hat(k)|^2 / n^4, summed over both components,
     which by Parseval equals the grid variance of u (L_f^2)."""
@@ -177,9 +178,12 @@ def heterogeneity(points: np.ndarray, u: np.ndarray, inside, box, n: int = GRID)
     grid = np.stack([gx.ravel(), gy.ravel()], axis=1)
     keep = inside(grid)
     chi = 0.0
+    spread = points - points.mean(axis=0)
+    flat = len(points) < 3 or np.linalg.svd(spread, compute_uv=False)[1] <= 1e-12 * max(
+        1.0, float(np.abs(spread).max()))
     for comp in range(u.shape[1]):
-        values = griddata(points, u[:, comp], grid, method="linear")
         near = griddata(points, u[:, comp], grid, method="nearest")
+        values = near.copy() if flat else griddata(points, u[:, comp], grid, method="linear")
         values = np.where(np.isnan(values), near, values)
         values[~keep] = values[keep].mean()
         spectrum = np.abs(np.fft.fft2(values.reshape(n, n))) ** 2 / n ** 4

@@ -36,6 +36,7 @@ from fenics_fiber.io.files import save_arrays
 from fenics_fiber.io.xdmf import BeamXDMF
 from fenics_fiber.model import beam
 from fenics_fiber.model.crosslinks import CrossLinks
+from fenics_fiber.model.joints import JOINT_MEASURES, JointWelds
 from fenics_fiber.model.link_events import LINK_MEASURES, LinkEvents
 from fenics_fiber.model.plasticity import BENDING_MEASURES, PLASTIC_MEASURES
 from fenics_fiber.network.cut import network_label, scene_network
@@ -61,8 +62,9 @@ class NetworkModel:
         self.net = scene_network(scene, warn)
         self.timing = {"generate": time.perf_counter() - t0}
         t0 = time.perf_counter()
+        self.split = self._rupturing_joints(scene)
         meshes = mesh_network(self.net, p["elements_per_segment"], comm, inclusion=False,
-                              order=1)
+                              order=1, split=self.split)
         self.timing["mesh"] = time.perf_counter() - t0
         self.mesh = meshes.fibers
         self.forms = beam.build(self.mesh, scene["material"], scene["model"],
@@ -87,6 +89,7 @@ class NetworkModel:
         rigid = np.array([m == "rigid" for m, _ in self.models])[self.attached_owner]
         self.bcs = [dolfinx.fem.dirichletbc(self.g, self.attached_blocks[rigid])] \
             if rigid.any() else []
+        self.clamped_blocks = np.zeros(0, dtype=np.int32)
         if p["boundary"] == "clamped":
             vx = compat.vertex_coordinates_by_vertex(self.mesh)
             edge = np.flatnonzero(np.abs(vx).max(axis=1) > 0.5 * self.net.domain_size - 0.5)
@@ -101,8 +104,8 @@ class NetworkModel:
         if self.ports:
             self.timing["inclusion"] = time.perf_counter() - t0
         self.terms = list(self.ports)
-        self.links = self.events = None
-        if scene["mechanisms.formation"]["enabled"]:
+        self.links = self.events = self.joints = None
+        if scene["mechanisms.formation"]["enabled"] or self.split:
             self._link_mechanisms()
 
     def _link_mechanisms(self):
@@ -114,9 +117,43 @@ class NetworkModel:
             if self.bcs else np.zeros(0, dtype=np.int32)
         self.links = CrossLinks(self.X, self.cell_blocks, k * s["material"]["EA"], k * EI,
                                 constrained)
+        if self.split:
+            self.joints = self._joint_welds(k * s["material"]["EA"], k * EI, constrained)
+            self.terms.append(self.joints)
         self.events = LinkEvents(self.links, self.cell_segment, self.net.nodes,
-                                 self.net.segments, EI, formation, s["mechanisms.rupture"])
+                                 self.net.segments, EI, formation, s["mechanisms.rupture"],
+                                 self.joints)
         self.terms.append(self.links)
+
+    def _rupturing_joints(self, scene) -> frozenset:
+        """The nodes split into one vertex per segment end (rupture applies_to = 'all'):
+        every node of two or more segments but the attachment nodes and, with a clamped
+        boundary, the clamped ones."""
+        rupture = scene["mechanisms.rupture"]
+        if not (rupture["enabled"] and rupture["applies_to"] == "all"):
+            return frozenset()
+        net = self.net
+        joint = net.degrees() >= 2
+        joint[net.attachment] = False
+        if scene["network"]["boundary"] == "clamped":
+            joint &= np.abs(net.nodes).max(axis=1) <= 0.5 * net.domain_size - 0.5
+        return frozenset(np.flatnonzero(joint).tolist())
+
+    def _joint_welds(self, k_u: float, k_t: float, constrained) -> JointWelds:
+        """The welds of the split joints (model/joints.py), one end per segment end there."""
+        m = len(self.net.segments)
+        at_joint = np.isin(self.net.segments, list(self.split))          # (m, 2)
+        seg, end = np.nonzero(at_joint)
+        far = np.full((m, 2), -1, dtype=np.int64)
+        ends, cells = self.cell_blocks[:, :2], self.cell_segment
+        for e in (0, 1):
+            for v in (0, 1):
+                hit = ends[:, v] == self.seg_blocks[cells, e]
+                far[cells[hit], e] = ends[hit, 1 - v]
+        supported = np.concatenate([self.attached_blocks, self.clamped_blocks])
+        return JointWelds(self.net.segments[seg, end], seg, self.seg_blocks[seg, end],
+                          far[seg, end], k_u, k_t, constrained,
+                          (self.cell_blocks, self.cell_segment, self.seg_blocks, supported))
 
     def _compliant(self, k: int, ratio: float, inc: dict, comm):
         """The port energy of compliant inclusion k (fenics_fiber.model.inclusion): its elastic
@@ -159,21 +196,15 @@ class NetworkModel:
     def _fibers(self, cell_tags, X):
         """Per-segment data: end-node dof blocks, reference midpoint radius, cell -> segment."""
         mesh, V = self.mesh, self.forms.V
-        mesh.topology.create_connectivity(1, 0)
-        n_cells = mesh.topology.index_map(1).size_local
-        c2v = np.asarray(mesh.topology.connectivity(1, 0).array).reshape(-1, 2)[:n_cells]
         self.cell_blocks = compat.cell_dofs(V)       # vertex dofs first (basix ordering)
-        vertex_block = dict(zip(c2v.ravel().tolist(),
-                                self.cell_blocks[:, :2].ravel().tolist()))
-        vx = compat.vertex_coordinates_by_vertex(mesh)
-        index = {tuple(x): v for v, x in enumerate(vx)}
-        self.node_block = np.array([vertex_block[index[tuple(x)]] for x in self.net.nodes])
-        self.seg_blocks = self.node_block[self.net.segments]             # (m, 2)
+        order = np.argsort(cell_tags.indices)
+        self.cell_segment = cell_tags.values[order] - 1
+        self.seg_blocks = self._end_blocks(X)                            # (m, 2)
+        self.node_block = np.full(len(self.net.nodes), -1, dtype=np.int64)
+        self.node_block[self.net.segments] = self.seg_blocks     # a split joint: one of them
         mid = self.net.nodes[self.net.segments].mean(axis=1)
         self.seg_r = np.min([segment_radius(mid, c, R)     # r_f, Lagrangian, to the nearest
                              for c, R in zip(self.centers, self.radii)], axis=0)  # inclusion
-        order = np.argsort(cell_tags.indices)
-        self.cell_segment = cell_tags.values[order] - 1
         V0 = compat.function_space(mesh, "DG", 0)
         self._cell_dof = compat.dg0_cell_dofs(V0)
         # contour length and axial force with the beam's own quadrature (its strains are
@@ -185,6 +216,19 @@ class NetworkModel:
         self._energy_form = compat.form(self.forms.energy_density * v0 * self.forms.dx)
         self.seg_length = self.net.lengths()
         self.X = X
+
+    def _end_blocks(self, X: np.ndarray) -> np.ndarray:
+        """(segments, 2) the dof blocks of each segment's end nodes: the vertex of one of its
+        cells at the end (at a split joint each segment has its own)."""
+        ends, seg = self.cell_blocks[:, :2], self.cell_segment
+        out = np.full((len(self.net.segments), 2), -1, dtype=np.int64)
+        tol = 1e-9 * max(1.0, self.net.domain_size)
+        for e in (0, 1):
+            at = self.net.nodes[self.net.segments[seg, e]]
+            for v in (0, 1):
+                hit = np.hypot(*(X[ends[:, v]] - at).T) < tol
+                out[seg[hit], e] = ends[hit, v]
+        return out
 
     def drive(self, moving, held=None):
         """Which inclusions follow the load parameter (indices into self.centers); the others
@@ -261,7 +305,8 @@ class NetworkModel:
     def internal_arrays(self) -> dict:
         """The mechanisms' state: committed plastic strains and the formed links."""
         arrays = self.plasticity.arrays() if self.plasticity is not None else {}
-        return arrays | (self.links.arrays() if self.links is not None else {})
+        return arrays | (self.links.arrays() if self.links is not None else {}) \
+            | (self.joints.arrays() if self.joints is not None else {})
 
     def start_from(self, arrays: dict) -> np.ndarray:
         """Set the internal variables of a state file's arrays (none: the virgin matrix);
@@ -270,6 +315,8 @@ class NetworkModel:
             self.plasticity.restore(arrays)
         if self.links is not None:
             self.links.restore(arrays, len(self.cell_segment))
+        if self.joints is not None:
+            self.joints.restore(arrays)
         return arrays["w"]
 
     def state_hash(self, arrays: dict) -> str:
@@ -289,6 +336,10 @@ class NetworkModel:
             virgin |= {k: np.zeros(n) for k in self.plasticity.arrays()}
         if self.links is not None:
             virgin |= CrossLinks(self.X, self.cell_blocks, 1.0, 1.0, []).arrays()
+        if self.joints is not None:
+            virgin |= {"joint_end_active": np.ones(len(self.joints.node), dtype=np.int8),
+                       "joint_held_dofs": np.zeros(0, dtype=np.int64),
+                       "joint_held_values": np.zeros(0)}
         return virgin
 
     def save_fibers(self, path: Path) -> str:
@@ -346,7 +397,8 @@ class NetworkModel:
                            + list(PLASTIC_MEASURES if self.plasticity else ())
                            + list(BENDING_MEASURES if self.plasticity is not None
                                   and self.plasticity.bending else ())
-                           + list(LINK_MEASURES if self.links is not None else ()),
+                           + list(LINK_MEASURES if self.links is not None else ())
+                           + list(JOINT_MEASURES if self.joints is not None else ()),
                 "mechanisms": self.mechanisms()}
 
     def _load_text(self) -> list[str]:
@@ -382,7 +434,7 @@ class NetworkModel:
         """The mechanisms built for this scene."""
         s = self.scene
         return [name for name, on in (("plasticity", self.plasticity is not None),
-                                      ("formation", self.links is not None),
+                                      ("formation", s["mechanisms.formation"]["enabled"]),
                                       ("rupture", s["mechanisms.rupture"]["enabled"])) if on]
 
 

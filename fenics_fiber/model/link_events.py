@@ -8,7 +8,9 @@ A pair counts only if it was farther apart than the capture distance in the refe
 then bonded where it crosses at the first event). Its excess is (capture - distance) /
 capture. Rupture ([mechanisms.rupture]): a formed link breaks when the magnitude of the force
 it transmits reaches `critical_force` pi^2 EI / L_f^2 (segment Euler loads, L_f = 1); its
-excess is |F| / F_c - 1. Each event applies the most overloaded candidate (ties: the lowest
+excess is |F| / F_c - 1. With applies_to = "all" a welded segment end at a joint of the
+network (model/joints.py) is released by the axial or the interaction criterion of its
+forces. Each event applies the most overloaded candidate (ties: the lowest
 segment pair), and a broken pair does not link again. See docs/model.md section 9.
 """
 from __future__ import annotations
@@ -19,6 +21,7 @@ import numpy as np
 
 from fenics_fiber.model.contact import closest_points, near_cell_pairs, segments_distance
 from fenics_fiber.model.crosslinks import CrossLinks
+from fenics_fiber.model.joints import JointWelds
 
 LINK_MEASURES = ("links", "links_formed", "links_broken")
 REACH = 2.0     # x capture distance: pairs this close are candidates (a continuous excess)
@@ -30,10 +33,12 @@ class LinkEvents:
     """The EventHook of the formation and rupture mechanisms on one fiber mesh."""
 
     def __init__(self, links: CrossLinks, cell_segment: np.ndarray, nodes: np.ndarray,
-                 segments: np.ndarray, EI: float, formation: dict, rupture: dict):
+                 segments: np.ndarray, EI: float, formation: dict, rupture: dict,
+                 joints: JointWelds | None = None):
         """cell_segment: the segment of each cell; nodes, segments: the reference network
-        (L_f); formation, rupture: the scene's mechanism tables."""
-        self.links, self.cell_segment = links, cell_segment
+        (L_f); formation, rupture: the scene's mechanism tables; joints: the welds of the
+        split joints (rupture applies_to = 'all')."""
+        self.links, self.cell_segment, self.joints = links, cell_segment, joints
         self.nodes, self.segments = nodes, segments
         self.formation = formation if formation["enabled"] else None
         self.rupture = rupture if rupture["enabled"] else None
@@ -44,6 +49,9 @@ class LinkEvents:
             self.cos_max = math.cos(math.radians(formation["max_angle"]))
         if self.rupture is not None:
             self.critical_force = rupture["critical_force"] * math.pi ** 2 * EI
+            self.critical = np.array([self.critical_force,
+                                      rupture["critical_shear"] * math.pi ** 2 * EI,
+                                      rupture["critical_moment"] * EI])
         self._known = np.zeros(0, dtype=np.int64)   # segment pair keys tested so far
         self._ok = np.zeros(0, dtype=bool)           # ... and whether they may form
 
@@ -133,8 +141,27 @@ class LinkEvents:
         return best
 
     # -- the hook -------------------------------------------------------------------------
-    def _candidates(self, w: np.ndarray):
-        """(excess, what, data) of the most overloaded event at w (what None: none)."""
+    def _joint_candidate(self, cont):
+        """(excess, "joint", data) of the most overloaded welded end at the state of cont:
+        |N| / N_c - 1 (axial), or sqrt((N/N_c)^2 + (V/V_c)^2 + (M/M_c)^2) - 1
+        (interaction); exact ties: the first end (the lowest segment)."""
+        welded = np.flatnonzero(self.joints.welded())
+        if not welded.size:
+            return (-math.inf, None, None)
+        fint = cont.internal_force()
+        forces = self.joints.end_forces(fint.array_r, cont.x.array_r, self.links.X)[welded]
+        fint.destroy()
+        if self.rupture["criterion"] == "axial":
+            ratio = np.abs(forces[:, 0]) / self.critical[0]
+        else:
+            ratio = np.hypot.reduce(forces / self.critical, axis=1)
+        k = int(np.argmax(ratio))
+        return (ratio[k] - 1.0, "joint", {"end": int(welded[k]), "forces": forces[k]})
+
+    def _candidates(self, cont):
+        """(excess, what, data) of the most overloaded event at the state of cont (what
+        None: none)."""
+        w = cont.x.array_r
         best = (-math.inf, None, None)
         if self.formation is not None:
             c = self.contacts(w)
@@ -151,17 +178,31 @@ class LinkEvents:
             excess = force[k] / self.critical_force - 1.0
             if excess > best[0]:
                 best = (excess, "rupture", {"link": k, "force": force[k]})
+        if self.joints is not None:
+            joint = self._joint_candidate(cont)
+            if joint[0] > best[0]:
+                best = joint
         return best
 
     def excess(self, cont) -> float:
         """How far the current state is past the nearest criterion (> 0: an event)."""
-        excess = self._candidates(cont.x.array_r)[0]
+        excess = self._candidates(cont)[0]
         return excess if excess > -math.inf else -1.0
 
     def apply(self, cont) -> dict:
-        """Form or break the most overloaded link; returns the event's record."""
+        """Form or break the most overloaded link, or release the most overloaded joint
+        end; returns the event's record."""
         w = cont.x.array_r
-        excess, what, data = self._candidates(w)
+        excess, what, data = self._candidates(cont)
+        if what == "joint":
+            k, (N, V, M) = data["end"], data["forces"]
+            position = self.links.X[self.joints.block[k]] + w.reshape(-1, 3)[
+                self.joints.block[k], :2]
+            cut = self.joints.release(k, np.array(w))
+            return {"kind": "joint_released", "node": int(self.joints.node[k]),
+                    "segment": int(self.joints.segment[k]), "position": position.tolist(),
+                    "force": float(N), "shear": float(V), "moment": float(M),
+                    "detached": cut}
         if what == "formation":
             (ca, cb), (xa, xb) = data["cells"], data["xi"]
             self.links.add(w, int(ca), float(xa), int(cb), float(xb), tuple(data["segments"]))
@@ -179,4 +220,5 @@ class LinkEvents:
     def measures(self) -> dict:
         """Of the current links: how many exist, formed and broken so far."""
         formed = len(self.links.pairs)
-        return dict(zip(LINK_MEASURES, (len(self.links), formed, formed - len(self.links))))
+        return dict(zip(LINK_MEASURES, (len(self.links), formed, formed - len(self.links)))) \
+            | (self.joints.measures() if self.joints is not None else {})

@@ -70,19 +70,32 @@ def _circle_points(net: Network, max_arc: float):
 
 
 def build_model(gmsh, net: Network, elements_per_segment: int, fibers: bool = True,
-                inclusion: bool = True, inclusion_size: float | None = None, order: int = 2):
+                inclusion: bool = True, inclusion_size: float | None = None, order: int = 2,
+                split=frozenset()):
     """Create and mesh a gmsh model (elements of `order`) with the fibers and/or inclusion.
 
     Point tags are node index + 1 in both parts, so a combined model shares the attachment
-    points. Returns (boundary arc tags, disk surface tag or None)."""
+    points. split: nodes where each segment end gets a point of its own (the first segment
+    in order keeps the node's), at the same position: joints that can rupture (fibers only).
+    Returns (boundary arc tags, disk surface tag or None)."""
     gmsh.model.add("network")
     geo = gmsh.model.geo
     m = len(net.segments)
     if fibers:
         for i, (x, y) in enumerate(net.nodes):
             geo.addPoint(float(x), float(y), 0.0, tag=i + 1)
-        for k, (a, b) in enumerate(net.segments):
-            geo.addLine(int(a) + 1, int(b) + 1, tag=k + 1)
+        taken, tag = set(), len(net.nodes) + 2
+        for k, ends in enumerate(net.segments):
+            points = []
+            for n in map(int, ends):
+                if n in split and n in taken:
+                    x, y = net.nodes[n]
+                    points.append(geo.addPoint(float(x), float(y), 0.0, tag=tag))
+                    tag += 1
+                else:
+                    points.append(n + 1)
+                    taken.add(n)
+            geo.addLine(*points, tag=k + 1)
     arcs, surface = [], None
     if inclusion:
         h = inclusion_size or net.radius / 4
@@ -166,9 +179,10 @@ def write_msh(net: Network, path: Path, elements_per_segment: int = 2):
 
 
 def mesh_network(net: Network, elements_per_segment: int = 2, comm=None,
-                 inclusion: bool = True, order: int = 2) -> NetworkMeshes:
+                 inclusion: bool = True, order: int = 2, split=frozenset()) -> NetworkMeshes:
     """gmsh -> dolfinx: the fiber line mesh and, if asked for, the inclusion triangles.
 
+    split: joints whose segment ends get mesh vertices of their own (build_model).
     order: geometry order of the dolfinx meshes. Segments are straight, so order 1 loses
     nothing for the fibers (the solver uses it: XDMF then stores P1 fields on a P1 mesh on
     both dolfinx versions); the unknowns are P2 whatever the geometry order.
@@ -180,7 +194,8 @@ def mesh_network(net: Network, elements_per_segment: int = 2, comm=None,
     comm = comm or MPI.COMM_WORLD
     gmshio = compat.gmshio()
     with gmsh_session() as gmsh:
-        build_model(gmsh, net, elements_per_segment, inclusion=False, order=order)
+        build_model(gmsh, net, elements_per_segment, inclusion=False, order=order,
+                    split=split)
         gmsh.model.addPhysicalGroup(1, list(range(1, len(net.segments) + 1)), tag=FIBER_GROUP)
         fibers = gmshio.model_to_mesh(gmsh.model, comm, 0, gdim=2)[0]
         gmsh.model.remove()
