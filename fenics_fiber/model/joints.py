@@ -80,11 +80,11 @@ class JointWelds:
         return loose.tolist()
 
     def _supported_segments(self) -> np.ndarray:
-        """(segments,) whether each segment is joined, through segments and welds, to a
+        """(segments,) whether each segment is joined, through cells and welds, to a
         supported block."""
         n = len(self.supported)
-        welds = self.block[self.welds()]
-        edges = np.concatenate([self.seg_blocks, welds])
+        cells = self.cell_blocks
+        edges = np.concatenate([cells[:, :2], cells[:, ::2], self.block[self.welds()]])
         graph = scipy.sparse.coo_matrix((np.ones(len(edges)), (edges[:, 0], edges[:, 1])),
                                         shape=(n, n))
         labels = scipy.sparse.csgraph.connected_components(graph, directed=False)[1]
