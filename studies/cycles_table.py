@@ -3,9 +3,10 @@
 Usage: python studies/cycles_table.py STUDY_DIR [STUDY_DIR ...] > table.md
 For a study of the cycles program (load.program = "cycles"), per level and cycle: mean ±
 standard error over the seeds of the energy after the recovery (EA L_f), of ξ within 2 L_f
-after it (L_f, from metrics.json), of the plastic elongation after it (L_f; plastic runs), the
-largest change over the seeds of the energy and of the plastic elongation from cycle 1's, and
-how many recovered states are flagged.
+after it (L_f, from metrics.json), of each mechanism's measures after it (plastic elongation,
+L_f; links, links broken, joint ends released: counts; those the states have), the largest
+change over the seeds of the energy and of those measures from cycle 1's, and how many
+recovered states are flagged.
 """
 import sys
 from pathlib import Path
@@ -39,9 +40,12 @@ def xi_after(metrics: dict, level: float, cycle: int) -> float | None:
     return row["recovered"]["psi2"]["region_total"]["2.0"]
 
 
+MEASURES = ("plastic_elongation", "links", "links_broken", "joint_ends_released")
+
+
 def rows(study: Path):
-    """(level, cycle, energies, xis, plastic elongations, flagged, largest changes from cycle
-    1 of the energy and the plastic elongation, seeds)."""
+    """(level, cycle, energies, xis, {measure: values}, flagged, largest changes from cycle
+    1 of the energy and of the measures, seeds)."""
     doc = read_study(study)
     n = doc["scene"]["load"]["cycles"]
     seeds = doc["completed_seeds"]
@@ -53,25 +57,31 @@ def rows(study: Path):
             ends = {s: recovered(r, level, k) for s, (r, _) in runs.items()}
             if any(e is None for e in ends.values()):
                 continue
+            keys = [m for m in MEASURES if m in first[seeds[0]]]
             xis = [xi_after(m, level, k) for _, m in runs.values()]
-            change = [max(abs(ends[s].get(key, 0.0) - first[s].get(key, 0.0)) for s in seeds)
-                      for key in ("energy", "plastic_elongation")]
+            change = [max(abs(ends[s][key] - first[s][key]) for s in seeds)
+                      for key in ("energy", *keys)]
             yield (level, k, [e["energy"] for e in ends.values()], xis,
-                   [e.get("plastic_elongation", 0.0) for e in ends.values()],
+                   {m: [e[m] for e in ends.values()] for m in keys},
                    sum(e["flagged"] for e in ends.values()), change, len(seeds))
 
 
 def main(paths):
     for path in map(Path, paths):
         print(f"\n{path.name}\n")
-        print("| level | cycle | energy after recovery | ξ(2 L_f) after recovery | plastic "
-              "elongation | largest change from cycle 1: energy, plastic elongation | "
-              "flagged |")
-        print("|---|---|---|---|---|---|---|")
-        for level, k, energy, xi, plastic, flagged, change, n in rows(path):
+        header = False
+        for level, k, energy, xi, measures, flagged, change, n in rows(path):
+            if not header:
+                names = ", ".join(m.replace("_", " ") for m in measures)
+                print("| level | cycle | energy after recovery | ξ(2 L_f) after recovery | "
+                      + "".join(f"{m.replace('_', ' ')} | " for m in measures)
+                      + f"largest change from cycle 1: energy{', ' + names if names else ''}"
+                      " | flagged |")
+                print("|---" * (5 + len(measures)) + "|---|")
+                header = True
             print(f"| {level:.2f} | {k} | {mean_sem(energy)} | {mean_sem(xi)} | "
-                  f"{mean_sem(plastic)} | {change[0]:.1e}, {change[1]:.1e} | "
-                  f"{flagged} of {n} |")
+                  + "".join(f"{mean_sem(v)} | " for v in measures.values())
+                  + ", ".join(f"{c:.1e}" for c in change) + f" | {flagged} of {n} |")
 
 
 if __name__ == "__main__":
