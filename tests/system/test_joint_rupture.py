@@ -3,7 +3,8 @@ calculations: a straight chain inclusion - joint - clamp breaks at the critical 
 load N_c (2 L / EA + 1 / k_u) / R (two bars and the weld in series) and carries nothing after;
 in a three-segment star the most loaded end is released at the critical force, the others
 stay welded; the interaction criterion fires on its surface; a piece cut free is held where
-it was; out of reach, the split and welded network is the plain one to the weld's slip."""
+it was; out of reach, the split and welded network is the plain one to the weld's slip; on a
+network the releases do not depend on the step."""
 import json
 import math
 import subprocess
@@ -134,3 +135,23 @@ def test_out_of_reach_the_welded_network_is_the_plain_one(tmp_path):
     u = [np.load(tmp_path / n / s["state_file"])["w"].reshape(-1, 3)[e, :2]
          for n, s, e in (("plain", a, ends[0]), ("welded", b, ends[1]))]
     assert np.abs(u[0] - u[1]).max() < 1e-4 * np.abs(u[0]).max()
+
+
+def test_joint_rupture_is_rate_independent_on_a_network(tmp_path):
+    """10 L_f network, N_c = 0.5 segment Euler loads, 20/40%: the same ends are released in
+    the same order at the same loads (to the event tolerance) when the step is divided by 4,
+    and every recovery returns to the reference (the reference is stress-free whatever the
+    joints' topology: rupture alone leaves no residue)."""
+    sets = ["network.domain_size=10", "network.boundary=free", "load.levels=[0.2, 0.4]",
+            *RUPTURE, "mechanisms.rupture.critical_force=0.5"]
+    coarse = run(tmp_path / "coarse", *sets, "load.record_every=0.02")
+    fine = run(tmp_path / "fine", *sets, "load.record_every=0.005")
+    a, b = released(coarse), released(fine)
+    assert len(a) > 3 and [(e["node"], e["segment"]) for e in a] == \
+        [(e["node"], e["segment"]) for e in b]
+    assert all(e["located"] for e in a + b)
+    assert max(abs(e["load"] / f["load"] - 1) for e, f in zip(a, b)) < 2e-6
+    for doc in (coarse, fine):
+        ends = [s for s in doc["states"] if s["phase"] == "recovery" and s["eps_r"] == 0.0]
+        assert len(ends) == 2 and all(s["energy"] < 1e-25 and s["certified"] for s in ends)
+        assert ends[-1]["joint_ends_released"] == len(a)
