@@ -159,12 +159,33 @@ def vertex_coordinates_by_vertex(mesh) -> np.ndarray:
     return out
 
 
-def replace_newton_matrix(newton, problem):
-    """Give dolfinx's NewtonSolver a fresh Jacobian matrix with the form's own sparsity (both
-    releases keep it in `_A` and take it with setJ)."""
+def replace_newton_matrix(newton, problem, rows=None, cols=None):
+    """Give dolfinx's NewtonSolver a fresh Jacobian matrix (both releases keep it in `_A` and
+    take it with setJ): the form's own sparsity, and preallocated for the extra entries
+    (rows, cols; local dof indices, serial) the energy terms add. Without that, PETSc
+    reallocates a row at each new entry: 7.8 s for the first Jacobian of a 23 L_f network
+    with its joints welded (4,181 welds), against 17 ms preallocated."""
     import dolfinx.fem.petsc
+    import scipy.sparse
+    from petsc4py import PETSc
     old = newton._A
-    newton._A = dolfinx.fem.petsc.create_matrix(problem.a)
+    A = dolfinx.fem.petsc.create_matrix(problem.a)
+    if rows is not None and len(rows):
+        dolfinx.fem.petsc.assemble_matrix(A, problem.a, bcs=problem.bcs)
+        A.assemble()
+        indptr, indices, _ = A.getValuesCSR()
+        n = A.getSize()[0]
+        form = scipy.sparse.csr_matrix((np.ones(len(indices)), indices, indptr), shape=(n, n))
+        extra = scipy.sparse.csr_matrix((np.ones(len(rows)), (rows, cols)), shape=(n, n))
+        union = (form + extra).tocsr()
+        union.sort_indices()
+        B = PETSc.Mat().createAIJ(A.getSizes(), bsize=A.getBlockSize(), comm=A.comm,
+                                  csr=(union.indptr.astype(PETSc.IntType),
+                                       union.indices.astype(PETSc.IntType)))
+        B.setLGMap(*A.getLGMap())
+        A.destroy()
+        A = B
+    newton._A = A
     newton.setJ(problem.J, newton._A)
     old.destroy()
 

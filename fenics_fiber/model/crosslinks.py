@@ -172,6 +172,14 @@ class CrossLinks:
                             addv=PETSc.InsertMode.ADD_VALUES)
         A.assemble()
 
+    def entries(self) -> tuple[np.ndarray, np.ndarray]:
+        """(rows, cols) of the entries add_jacobian adds: each link's free dofs, pairwise."""
+        dofs = self._dofs(self.cells)
+        rows = np.repeat(dofs, 18, axis=1).ravel()
+        cols = np.tile(dofs, (1, 18)).ravel()
+        keep = self.free[rows] & self.free[cols]
+        return rows[keep], cols[keep]
+
     def penalised_dofs(self) -> np.ndarray:
         """The dofs of the linked cells."""
         return self._dofs(self.cells).ravel()

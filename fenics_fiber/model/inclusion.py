@@ -124,6 +124,10 @@ class PortEnergy:
         """The ports never change."""
         return None
 
+    def entries(self) -> tuple[np.ndarray, np.ndarray]:
+        """(rows, cols): every pair of port dofs."""
+        return np.repeat(self.dofs, len(self.dofs)), np.tile(self.dofs, len(self.dofs))
+
     def penalised_dofs(self) -> np.ndarray:
         """None: the disk is an elastic body of the model, not a penalty."""
         return np.zeros(0, dtype=np.int32)

@@ -44,6 +44,7 @@ class JointWelds:
         self.supported[np.asarray(supported, dtype=np.int64)] = True
         self.free = np.ones(3 * n_blocks, bool)
         self.free[np.asarray(constrained, dtype=np.int64)] = False
+        self._csr = None          # (pattern, CSR of the Hessian's rows): add_jacobian's cache
         pairs = [(i, j) for n in np.unique(node) for i in np.flatnonzero(node == n)
                  for j in np.flatnonzero(node == n) if i < j]
         self.pairs = np.array(pairs, dtype=np.int64).reshape(-1, 2)
@@ -130,23 +131,37 @@ class JointWelds:
                         addv=PETSc.InsertMode.ADD_VALUES)
         b_vec.assemble()
 
-    def add_jacobian(self, x: PETSc.Vec, A: PETSc.Mat, lam: float = 0.0):
-        """A += d2E/dq2 (constant) on the free rows and columns, in one insertion."""
+    def _hessian(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(rows, cols, values) of d2E/dq2 (constant) on the free rows and columns."""
         a, b = self._dofs()
-        if not len(a) and not self.held.size:
-            return
         k = np.broadcast_to(self.k, a.shape).ravel()
         a, b = a.ravel(), b.ravel()
         rows = np.concatenate([a, b, a, b, self.held])
         cols = np.concatenate([a, b, b, a, self.held])
         vals = np.concatenate([k, k, -k, -k, self._held_k()])
         keep = self.free[rows] & self.free[cols]
-        rows, cols, vals = rows[keep], cols[keep], vals[keep]
-        used, local = np.unique(rows, return_inverse=True)
-        csr = scipy.sparse.csr_matrix((vals, (local, cols)), shape=(len(used), len(self.free)))
+        return rows[keep], cols[keep], vals[keep]
+
+    def entries(self) -> tuple[np.ndarray, np.ndarray]:
+        """(rows, cols) of the entries add_jacobian adds."""
+        return self._hessian()[:2]
+
+    def add_jacobian(self, x: PETSc.Vec, A: PETSc.Mat, lam: float = 0.0):
+        """A += d2E/dq2 (constant) on the free rows and columns, in one insertion (its CSR
+        rows are kept while the welds and held dofs stay the same)."""
+        key = self.pattern()
+        if self._csr is None or self._csr[0] != key:
+            rows, cols, vals = self._hessian()
+            used, local = np.unique(rows, return_inverse=True)
+            csr = scipy.sparse.csr_matrix((vals, (local, cols)),
+                                          shape=(len(used), len(self.free)))
+            self._csr = (key, csr.indptr.astype(np.int32), csr.indices.astype(np.int32),
+                         csr.data, used.astype(np.int32))
+        _, indptr, indices, data, used = self._csr
+        if not len(used):
+            return
         A.setOption(PETSc.Mat.Option.NEW_NONZERO_ALLOCATION_ERR, False)
-        A.setValuesIJV(csr.indptr.astype(np.int32), csr.indices.astype(np.int32), csr.data,
-                       addv=PETSc.InsertMode.ADD_VALUES, rowmap=used.astype(np.int32))
+        A.setValuesIJV(indptr, indices, data, addv=PETSc.InsertMode.ADD_VALUES, rowmap=used)
         A.assemble()
 
     def penalised_dofs(self) -> np.ndarray:

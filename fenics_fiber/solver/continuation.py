@@ -108,7 +108,10 @@ class Continuation:
         recomputed from its start state is then bitwise the same)."""
         key = [term.pattern() for term in self.problem.terms]
         if key != self._pattern:
-            compat.replace_newton_matrix(self.newton, self.problem)
+            entries = [term.entries() for term in self.problem.terms]
+            rows, cols = (np.concatenate([e[k] for e in entries] + [np.zeros(0, np.int64)])
+                          for k in (0, 1))
+            compat.replace_newton_matrix(self.newton, self.problem, rows, cols)
             self._pattern = key
 
     # -- single solves -------------------------------------------------------------------

@@ -25,6 +25,10 @@ class EnergyTerm(Protocol):
     def pattern(self):
         """A key of the term's sparsity (the entries it adds to the Jacobian)."""
 
+    def entries(self):
+        """(rows, cols): the Jacobian entries the term adds now (what a fresh matrix is
+        preallocated for)."""
+
     def penalised_dofs(self):
         """The dofs a penalty of the term stiffens (left out of the proximal term's scale)."""
 
