@@ -59,8 +59,9 @@ def two_fibers(rupture_force=None, link_stiffness=1e6):
     cell_segment = tags.values[np.argsort(tags.indices)] - 1
     formation = {"enabled": True, "capture_distance": CAPTURE, "max_angle": 90.0,
                  "exclude_crossings": True, "event_tolerance": 1e-9}
-    rupture = {"enabled": rupture_force is not None, "critical_force": rupture_force or 1.0,
-               "event_tolerance": 1e-9}
+    rupture = defaults["mechanisms.rupture"] | {
+        "enabled": rupture_force is not None, "critical_force": rupture_force or 1.0,
+        "event_tolerance": 1e-9}
     events = LinkEvents(links, cell_segment, net.nodes, net.segments, EI, formation, rupture)
     cont = Continuation(forms, bcs, set_load, None, dict(defaults["solver"]), MPI.COMM_SELF,
                         terms=[links], event_hook=events)
