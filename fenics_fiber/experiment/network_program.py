@@ -98,9 +98,10 @@ class NetworkModel:
                                                     self.clamped_blocks))
         self._fibers(meshes.fiber_cells, X)
         t0 = time.perf_counter()
-        self.ports = [self._compliant(k, ratio, inc, comm)
+        owner = self.net.attachment_owner()
+        self.ports = [self._compliant(k, ratio, inc, comm, self.net.attachment[owner == k])
                       for k, (model, ratio) in enumerate(self.models) if model == "compliant"
-                      and (self.net.attachment_owner() == k).any()]
+                      and (owner == k).any()]
         if self.ports:
             self.timing["inclusion"] = time.perf_counter() - t0
         self.terms = list(self.ports)
@@ -141,26 +142,17 @@ class NetworkModel:
 
     def _joint_welds(self, k_u: float, k_t: float, constrained) -> JointWelds:
         """The welds of the split joints (model/joints.py), one end per segment end there."""
-        m = len(self.net.segments)
-        at_joint = np.isin(self.net.segments, list(self.split))          # (m, 2)
-        seg, end = np.nonzero(at_joint)
-        far = np.full((m, 2), -1, dtype=np.int64)
-        ends, cells = self.cell_blocks[:, :2], self.cell_segment
-        for e in (0, 1):
-            for v in (0, 1):
-                hit = ends[:, v] == self.seg_blocks[cells, e]
-                far[cells[hit], e] = ends[hit, 1 - v]
+        seg, end = np.nonzero(np.isin(self.net.segments, list(self.split)))
         supported = np.concatenate([self.attached_blocks, self.clamped_blocks])
         return JointWelds(self.net.segments[seg, end], seg, self.seg_blocks[seg, end],
-                          far[seg, end], k_u, k_t, constrained,
+                          self.far_blocks[seg, end], k_u, k_t, constrained,
                           (self.cell_blocks, self.cell_segment, self.seg_blocks, supported))
 
-    def _compliant(self, k: int, ratio: float, inc: dict, comm):
+    def _compliant(self, k: int, ratio: float, inc: dict, comm, own: np.ndarray):
         """The port energy of compliant inclusion k (fenics_fiber.model.inclusion): its elastic
-        disk condensed at its attachment nodes, contracting with its own strain."""
+        disk condensed at its attachment nodes `own`, contracting with its own strain."""
         from fenics_fiber.model.inclusion import PortEnergy, port_stiffness
         c = self.centers[k]
-        own = self.net.attachment[self.net.attachment_owner() == k]
         disk = dataclasses.replace(self.net, center=tuple(c), radius=float(self.radii[k]),
                                    attachment=own, centers=None, radii=None)
         S = port_stiffness(disk, ratio, self.scene["material"]["EA"], inc["poisson"], comm,
@@ -199,7 +191,7 @@ class NetworkModel:
         self.cell_blocks = compat.cell_dofs(V)       # vertex dofs first (basix ordering)
         order = np.argsort(cell_tags.indices)
         self.cell_segment = cell_tags.values[order] - 1
-        self.seg_blocks = self._end_blocks(X)                            # (m, 2)
+        self.seg_blocks, self.far_blocks = self._end_blocks(X)          # (m, 2) each
         self.node_block = np.full(len(self.net.nodes), -1, dtype=np.int64)
         self.node_block[self.net.segments] = self.seg_blocks     # a split joint: one of them
         mid = self.net.nodes[self.net.segments].mean(axis=1)
@@ -217,18 +209,21 @@ class NetworkModel:
         self.seg_length = self.net.lengths()
         self.X = X
 
-    def _end_blocks(self, X: np.ndarray) -> np.ndarray:
+    def _end_blocks(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(segments, 2) the dof blocks of each segment's end nodes: the vertex of one of its
-        cells at the end (at a split joint each segment has its own)."""
+        cells at the end (at a split joint each segment has its own); and (segments, 2) the
+        other vertex of that end cell."""
         ends, seg = self.cell_blocks[:, :2], self.cell_segment
         out = np.full((len(self.net.segments), 2), -1, dtype=np.int64)
+        far = out.copy()
         tol = 1e-9 * max(1.0, self.net.domain_size)
         for e in (0, 1):
             at = self.net.nodes[self.net.segments[seg, e]]
             for v in (0, 1):
                 hit = np.hypot(*(X[ends[:, v]] - at).T) < tol
                 out[seg[hit], e] = ends[hit, v]
-        return out
+                far[seg[hit], e] = ends[hit, 1 - v]
+        return out, far
 
     def drive(self, moving, held=None):
         """Which inclusions follow the load parameter (indices into self.centers); the others
