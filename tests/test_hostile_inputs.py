@@ -118,6 +118,9 @@ def test_empty_scene_is_refused(tmp_path):
     ("mechanisms.rupture.applies_to=joints", "mechanisms.rupture.applies_to"),
     ("mechanisms.rupture.criterion=tresca", "mechanisms.rupture.criterion"),
     ("mechanisms.rupture.critical_moment=0", "mechanisms.rupture.critical_moment"),
+    ("mechanisms.rupture.critical_shear=-1", "mechanisms.rupture.critical_shear"),
+    ("probe.at=['virgin', 'loaded']", "probe.at"),
+    ("probe.at=[]", "probe.at"),
     ("inclusion.levels=[[0.1]]", "inclusion.levels"),                   # one inclusion
     (("inclusion.centers=[[-2, 0], [2, 0]]", "load.levels=[0.1, 0.2]",
       "inclusion.levels=[[0.1, 0.2], [0.1]]"), "inclusion.levels"),     # too short
