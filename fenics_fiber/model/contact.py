@@ -2,10 +2,12 @@
 
 Each cell's deformed centre line is the quadratic x(xi) = sum_i N_i(xi) x_i through its
 deformed nodes (vertex 0, vertex 1, midpoint; xi in [0, 1] from vertex 0 to vertex 1): the
-geometry the P2 beam represents. Candidate cell pairs come from a KD-tree over points sampled
-along the curves at most `spacing` apart (scipy.spatial): two curves whose closest points are
-within `reach` have samples within reach + spacing. The closest points of each candidate pair
-are then found by projected Newton on (xi_a, xi_b), started at its closest pair of samples.
+geometry the P2 beam represents. Candidate cell pairs are those with points sampled along the
+curves at most SPACING apart that lie within reach + SPACING of each other: two curves whose
+closest points are within `reach` have such samples. Their closest pair of samples starts a
+projected Newton on (xi_a, xi_b) for the closest points. A KD-tree over the samples
+(scipy.spatial) finds the pairs; `NearPairs` keeps its list while the cells move less than
+its skin allows (a Verlet list), and gives the same pairs and starts as a new search.
 """
 from __future__ import annotations
 
@@ -14,6 +16,8 @@ from scipy.spatial import cKDTree
 
 NEWTON_ITERATIONS = 12
 ARC_FACTOR = 1.25     # samples per cell from 1.25 x its node polygon's length (>= the arc)
+SPACING = 0.1         # L_f: the largest distance of a cell's neighbouring samples
+BASIS_BOUND = 1.25    # max over xi of sum_i |N_i(xi)|: a curve point moves <= this x its nodes
 
 
 def p2_basis(xi: np.ndarray) -> np.ndarray:
@@ -22,82 +26,179 @@ def p2_basis(xi: np.ndarray) -> np.ndarray:
     return np.stack([(1 - xi) * (1 - 2 * xi), xi * (2 * xi - 1), 4 * xi * (1 - xi)], axis=-1)
 
 
+def _combine(N: np.ndarray, nodes: np.ndarray) -> np.ndarray:
+    """sum_j N[k, j] nodes[k, j] of (k, 3) weights and (k, 3, 2) nodes."""
+    return N[:, 0, None] * nodes[:, 0] + N[:, 1, None] * nodes[:, 1] \
+        + N[:, 2, None] * nodes[:, 2]
+
+
+def curve_point(nodes: np.ndarray, xi: np.ndarray) -> np.ndarray:
+    """(k, 2) positions on the quadratic curves `nodes` (k, 3, 2) at xi (k,)."""
+    return _combine(p2_basis(xi), nodes)
+
+
 def _curve(nodes: np.ndarray, xi: np.ndarray):
     """Position, first and second derivative in xi of the quadratic curves `nodes` (k, 3, 2)
     at xi (k,)."""
-    N = p2_basis(xi)
     dN = np.stack([4 * xi - 3, 4 * xi - 1, 4 - 8 * xi], axis=-1)
-    ddN = np.array([4.0, 4.0, -8.0])
-    return (np.einsum("kj,kjd->kd", N, nodes), np.einsum("kj,kjd->kd", dN, nodes),
-            np.einsum("j,kjd->kd", ddN, nodes))
+    return (curve_point(nodes, xi), _combine(dN, nodes),
+            4.0 * nodes[:, 0] + 4.0 * nodes[:, 1] + -8.0 * nodes[:, 2])
 
 
 def _distance2(na, nb, sa, sb):
-    d = _curve(nb, sb)[0] - _curve(na, sa)[0]
+    d = curve_point(nb, sb) - curve_point(na, sa)
     return (d * d).sum(axis=1)
+
+
+def _box_step(sa, sb, g, haa, hbb, hab):
+    """The step to the minimiser over [0, 1]^2 of the convex quadratic model
+    g . d + d . H d / 2 from (sa, sb): the Newton point if it lies inside, else the best
+    minimiser along an edge (clipped to it)."""
+    det = haa * hbb - hab**2
+    best = -np.stack([hbb * g[:, 0] - hab * g[:, 1], haa * g[:, 1] - hab * g[:, 0]],
+                     axis=1) / det[:, None]
+    inside = (sa + best[:, 0] >= 0) & (sa + best[:, 0] <= 1) & (sb + best[:, 1] >= 0) \
+        & (sb + best[:, 1] <= 1)
+    value = np.where(inside, 0.5 * (g * best).sum(1), np.inf)   # the model at the optimum
+    edges = []
+    for edge in (0.0, 1.0):
+        da, db = edge - sa, edge - sb             # a on the edge and b free, then b on it
+        edges.append(np.stack([da, np.clip(sb - (g[:, 1] + hab * da) / hbb, 0, 1) - sb], 1))
+        edges.append(np.stack([np.clip(sa - (g[:, 0] + hab * db) / haa, 0, 1) - sa, db], 1))
+    for d in edges:
+        q = (g * d).sum(1) + 0.5 * (haa * d[:, 0]**2 + 2 * hab * d[:, 0] * d[:, 1]
+                                    + hbb * d[:, 1]**2)
+        better = q < value
+        best, value = np.where(better[:, None], d, best), np.where(better, q, value)
+    return best
+
+
+def _newton_step(na, nb, sa, sb, f):
+    """One projected Newton iteration with backtracking on 1/2 |x_b - x_a|^2 over
+    [0, 1]^2: the new (sa, sb, f) of each pair."""
+    xa, ta, aa = _curve(na, sa)
+    xb, tb, ab = _curve(nb, sb)
+    d = xb - xa
+    g = np.stack([-(d * ta).sum(1), (d * tb).sum(1)], axis=1)
+    haa, hbb, hab = (ta * ta).sum(1) - (d * aa).sum(1), (tb * tb).sum(1) + (d * ab).sum(1), \
+        -(ta * tb).sum(1)
+    convex = (haa > 0) & (haa * hbb - hab**2 > 0)
+    haa = np.where(convex, haa, (ta * ta).sum(1))        # else Gauss-Newton
+    hbb = np.where(convex, hbb, (tb * tb).sum(1))
+    damp = 1e-9 * (haa + hbb) + 1e-300
+    step = _box_step(sa, sb, g, haa + damp, hbb + damp, hab)
+    scale = np.ones(len(sa))
+    for _ in range(5):                                   # backtracking
+        trial_a = np.clip(sa + scale * step[:, 0], 0, 1)
+        trial_b = np.clip(sb + scale * step[:, 1], 0, 1)
+        f_new = _distance2(na, nb, trial_a, trial_b)
+        worse = f_new > f
+        if not worse.any():
+            break
+        scale = np.where(worse, 0.5 * scale, scale)
+    better = f_new <= f
+    return np.where(better, trial_a, sa), np.where(better, trial_b, sb), \
+        np.where(better, f_new, f)
 
 
 def closest_points(na: np.ndarray, nb: np.ndarray, sa: np.ndarray, sb: np.ndarray):
     """(distance, xi_a, xi_b) of the closest points of pairs of quadratic curves (nodes
-    (k, 3, 2) each), by projected Newton on 1/2 |x_b - x_a|^2 from (sa, sb), with
-    backtracking."""
+    (k, 3, 2) each), by up to NEWTON_ITERATIONS projected Newton iterations on
+    1/2 |x_b - x_a|^2 from (sa, sb). A pair that an iteration leaves unchanged has converged
+    (the next would leave it so too) and iterates no more."""
     sa, sb = sa.astype(float).copy(), sb.astype(float).copy()
     f = _distance2(na, nb, sa, sb)
+    active = np.arange(len(sa))
     for _ in range(NEWTON_ITERATIONS):
-        xa, ta, aa = _curve(na, sa)
-        xb, tb, ab = _curve(nb, sb)
-        d = xb - xa
-        g = np.stack([-(d * ta).sum(1), (d * tb).sum(1)], axis=1)
-        haa, hbb, hab = (ta * ta).sum(1) - (d * aa).sum(1), (tb * tb).sum(1) + (d * ab).sum(1), \
-            -(ta * tb).sum(1)
-        convex = (haa > 0) & (haa * hbb - hab**2 > 0)
-        haa = np.where(convex, haa, (ta * ta).sum(1))        # else Gauss-Newton
-        hbb = np.where(convex, hbb, (tb * tb).sum(1))
-        damp = 1e-9 * (haa + hbb) + 1e-300
-        haa, hbb = haa + damp, hbb + damp
-        det = haa * hbb - hab**2
-        step = -np.stack([hbb * g[:, 0] - hab * g[:, 1], haa * g[:, 1] - hab * g[:, 0]],
-                         axis=1) / det[:, None]
-        # a variable at its bound with the gradient pointing out stays; the other then takes
-        # its own 1D Newton step (projected Newton)
-        held_a = ((sa <= 0) & (g[:, 0] > 0)) | ((sa >= 1) & (g[:, 0] < 0))
-        held_b = ((sb <= 0) & (g[:, 1] > 0)) | ((sb >= 1) & (g[:, 1] < 0))
-        step[:, 0] = np.where(held_a, 0.0, np.where(held_b, -g[:, 0] / haa, step[:, 0]))
-        step[:, 1] = np.where(held_b, 0.0, np.where(held_a, -g[:, 1] / hbb, step[:, 1]))
-        scale = np.ones(len(sa))
-        for _ in range(5):                                   # backtracking
-            trial_a = np.clip(sa + scale * step[:, 0], 0, 1)
-            trial_b = np.clip(sb + scale * step[:, 1], 0, 1)
-            f_new = _distance2(na, nb, trial_a, trial_b)
-            worse = f_new > f
-            if not worse.any():
-                break
-            scale = np.where(worse, 0.5 * scale, scale)
-        better = f_new <= f
-        sa, sb = np.where(better, trial_a, sa), np.where(better, trial_b, sb)
-        f = np.where(better, f_new, f)
+        if not active.size:
+            break
+        new = _newton_step(na[active], nb[active], sa[active], sb[active], f[active])
+        moved = (new[0] != sa[active]) | (new[1] != sb[active]) | (new[2] != f[active])
+        sa[active], sb[active], f[active] = new
+        active = active[moved]
     return np.sqrt(f), sa, sb
 
 
-def near_cell_pairs(nodes: np.ndarray, reach: float, spacing: float = 0.1):
-    """Cell pairs (k, 2; i < j) whose curves may come closer than `reach`, with the xi of
-    their closest pair of samples (k, 2)."""
+def _samples(nodes: np.ndarray):
+    """Points along every curve at most SPACING apart: positions (n, 2), the first sample
+    of each cell and each cell's count (the samples of cell c are first[c] ... +count-1, at
+    xi from 0 to 1)."""
     poly = np.hypot(*(nodes[:, 2] - nodes[:, 0]).T) + np.hypot(*(nodes[:, 1] - nodes[:, 2]).T)
-    counts = np.ceil(ARC_FACTOR * poly / spacing).astype(np.int64) + 1
+    counts = np.ceil(ARC_FACTOR * poly / SPACING).astype(np.int64) + 1
     owner = np.repeat(np.arange(len(nodes)), counts)
     first = np.concatenate([[0], np.cumsum(counts)[:-1]])
     xi = (np.arange(owner.size) - first[owner]) / (counts[owner] - 1)
-    samples = _curve(nodes[owner], xi)[0]
-    hits = cKDTree(samples).query_pairs(reach + spacing, output_type="ndarray").reshape(-1, 2)
-    hits = np.where((owner[hits[:, :1]] > owner[hits[:, 1:]]), hits[:, ::-1], hits)
-    cells = owner[hits]
-    keep = cells[:, 0] != cells[:, 1]
-    hits, cells = hits[keep], cells[keep]
-    gap = np.hypot(*(samples[hits[:, 1]] - samples[hits[:, 0]]).T)
-    order = np.lexsort((gap, cells[:, 1], cells[:, 0]))          # per pair: the closest first
-    first = np.unique(cells[order] @ np.array([len(nodes), 1]), return_index=True)[1]
-    pick = order[first]
-    return cells[pick], xi[hits[pick]]
+    return curve_point(nodes[owner], xi), first, counts
+
+
+def _pairs_within(samples, first, counts, radius) -> np.ndarray:
+    """Sorted unique cell pairs (k, 2; i < j) with samples within radius of each other."""
+    owner = np.repeat(np.arange(len(counts)), counts)
+    cells = np.sort(owner[cKDTree(samples).query_pairs(radius, output_type="ndarray")
+                          .reshape(-1, 2)], axis=1)
+    keys = np.unique(cells[cells[:, 0] != cells[:, 1]] @ np.array([len(counts), 1]))
+    return np.stack([keys // len(counts), keys % len(counts)], axis=1)
+
+
+def distance_bound(nodes: np.ndarray, pairs: np.ndarray) -> np.ndarray:
+    """A lower bound of the distance of the curves of each cell pair (k, 2): the distance of
+    their chords less both bows, since every point of a curve lies within its bow
+    |x_m - (x_0 + x_1) / 2| of its chord (x(xi) = chord(xi) + 4 xi (1 - xi) (x_m - mid))."""
+    bow = np.hypot(*(nodes[:, 2] - 0.5 * (nodes[:, 0] + nodes[:, 1])).T)
+    a, b = pairs[:, 0], pairs[:, 1]
+    return segments_distance(nodes[a, 0], nodes[a, 1], nodes[b, 0], nodes[b, 1]) \
+        - bow[a] - bow[b]
+
+
+def closest_samples(nodes: np.ndarray, pairs: np.ndarray, reach: float):
+    """Of the cell pairs `pairs` (k, 2), those with samples within reach + SPACING, and the
+    xi of their closest pair of samples (the first of equal ones, cell a's samples outer)."""
+    pairs = pairs[distance_bound(nodes, pairs) <= reach + SPACING]    # no samples closer
+    samples, first, counts = _samples(nodes)
+    ca, cb = counts[pairs[:, 0]], counts[pairs[:, 1]]
+    sizes = ca * cb
+    pair = np.repeat(np.arange(len(pairs)), sizes)
+    r = np.arange(pair.size) - np.repeat(np.cumsum(sizes) - sizes, sizes)
+    ia, ib = r // cb[pair], r % cb[pair]
+    gap = np.hypot(*(samples[first[pairs[pair, 1]] + ib]
+                     - samples[first[pairs[pair, 0]] + ia]).T)
+    starts = np.cumsum(sizes) - sizes
+    least = np.minimum.reduceat(gap, starts) if len(pairs) else np.zeros(0)
+    at = np.flatnonzero(gap == least[pair])
+    best = at[np.unique(pair[at], return_index=True)[1]]     # the first least of each pair
+    keep = least <= reach + SPACING
+    xi = np.stack([ia[best] / (ca - 1), ib[best] / (cb - 1)], axis=1)
+    return pairs[keep], xi[keep]
+
+
+class NearPairs:
+    """The cell pairs whose curves may come closer than a reach, and the starts of their
+    closest-point search, as `closest_samples` finds them among every cell pair: from a list
+    of the eligible pairs within reach + skin at the positions it was built at, valid while
+    reach + SPACING + 2 BASIS_BOUND max|node motion| <= that reach + skin (L_f)."""
+
+    def __init__(self, eligible, skin: float = 2 * SPACING):
+        """eligible: (k, 2) cell pairs -> bool mask of those that may ever be candidates."""
+        self.eligible, self.skin = eligible, skin
+        self.nodes = self.pairs = None
+        self.reach = -np.inf
+        self.builds = 0
+
+    def _valid(self, nodes: np.ndarray, reach: float) -> bool:
+        if self.nodes is None or nodes.shape != self.nodes.shape:
+            return False
+        motion = float(np.abs(nodes - self.nodes).max(initial=0.0)) * np.sqrt(2.0)
+        return reach + SPACING + 2 * BASIS_BOUND * motion <= self.reach + self.skin
+
+    def __call__(self, nodes: np.ndarray, reach: float):
+        """(pairs (k, 2), xi starts (k, 2)) at the deformed cell nodes (cells, 3, 2)."""
+        if not self._valid(nodes, reach):
+            samples, first, counts = _samples(nodes)
+            pairs = _pairs_within(samples, first, counts, reach + self.skin + SPACING)
+            self.pairs = pairs[self.eligible(pairs)]
+            self.nodes, self.reach = nodes.copy(), reach
+            self.builds += 1
+        return closest_samples(nodes, self.pairs, reach)
 
 
 def segments_distance(A0, A1, B0, B1) -> np.ndarray:

@@ -19,7 +19,7 @@ import math
 
 import numpy as np
 
-from fenics_fiber.model.contact import closest_points, near_cell_pairs, segments_distance
+from fenics_fiber.model.contact import NearPairs, closest_points, distance_bound, segments_distance
 from fenics_fiber.model.crosslinks import CrossLinks
 from fenics_fiber.model.joints import JointWelds
 
@@ -54,6 +54,7 @@ class LinkEvents:
                                       rupture["critical_moment"] * EI])
         self._known = np.zeros(0, dtype=np.int64)   # segment pair keys tested so far
         self._ok = np.zeros(0, dtype=bool)           # ... and whether they may form
+        self._near = NearPairs(self._eligible)
 
     # -- formation ------------------------------------------------------------------------
     def _reference_ok(self, sa: np.ndarray, sb: np.ndarray) -> np.ndarray:
@@ -79,24 +80,33 @@ class LinkEvents:
         blocks = self.links.cell_blocks
         return self.links.X[blocks] + w.reshape(-1, 3)[blocks][..., :2]
 
+    def _eligible(self, pairs: np.ndarray) -> np.ndarray:
+        """Which cell pairs (k, 2) lie on two segments that may ever link, by the reference."""
+        seg = np.sort(self.cell_segment[pairs], axis=1)
+        keep = seg[:, 0] != seg[:, 1]
+        if keep.any():
+            keep[keep] = self._reference_ok(seg[keep, 0], seg[keep, 1])
+        return keep
+
     def _candidate_pairs(self, nodes: np.ndarray, reach: float):
-        """Eligible cell pairs whose curves may come closer than `reach`: (cells (k, 2), xi
-        guesses (k, 2), segments (k, 2)), end a on the lower segment."""
+        """Eligible cell pairs whose curves may come closer than `reach` and whose segments
+        are not linked: (cells (k, 2), xi guesses (k, 2), segments (k, 2)), end a on the
+        lower segment."""
         links, m = self.links, len(self.segments)
-        pairs, xi = near_cell_pairs(nodes, reach)
+        pairs, xi = self._near(nodes, reach)
         seg = self.cell_segment[pairs]
         swap = seg[:, 0] > seg[:, 1]
         pairs, xi, seg = (np.where(swap[:, None], a[:, ::-1], a) for a in (pairs, xi, seg))
-        keep = seg[:, 0] != seg[:, 1]
         if len(links.pairs):
-            keep &= ~np.isin(seg[:, 0] * m + seg[:, 1], links.pairs[:, 0] * m + links.pairs[:, 1])
-        if keep.any():
-            keep[keep] = self._reference_ok(seg[keep, 0], seg[keep, 1])
-        return pairs[keep], xi[keep], seg[keep]
+            keep = ~np.isin(seg[:, 0] * m + seg[:, 1], links.pairs[:, 0] * m + links.pairs[:, 1])
+            pairs, xi, seg = pairs[keep], xi[keep], seg[keep]
+        return pairs, xi, seg
 
     def _closest(self, w: np.ndarray, nodes: np.ndarray, pairs, xi, seg) -> dict:
         """The candidates among the cell pairs at state w: one per segment pair (its closest
         points), within REACH capture distances and max_angle."""
+        near = distance_bound(nodes, pairs) < REACH * self.capture    # the others stay out
+        pairs, xi, seg = pairs[near], xi[near], seg[near]
         gap, sa, sb = closest_points(nodes[pairs[:, 0]], nodes[pairs[:, 1]], xi[:, 0],
                                      xi[:, 1])
         # the angle of the cells' chords (the tangents at two closest interior points are

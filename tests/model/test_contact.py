@@ -1,0 +1,107 @@
+"""The contact search of cross-link formation (fenics_fiber/model/contact.py) against brute
+force on random curved cells."""
+import numpy as np
+import pytest
+from scipy.optimize import minimize
+
+from fenics_fiber.model.contact import (
+    SPACING,
+    NearPairs,
+    closest_points,
+    closest_samples,
+    curve_point,
+    distance_bound,
+)
+
+
+def random_cells(n, size, seed=0, bow=0.1):
+    """n quadratic cells (n, 3, 2) of length ~0.3-0.8 L_f in a size x size square, bowed by
+    up to `bow` of their length (vertex 0, vertex 1, midpoint)."""
+    rng = np.random.default_rng(seed)
+    a = rng.uniform(0, size, (n, 2))
+    angle, length = rng.uniform(0, np.pi, n), rng.uniform(0.3, 0.8, n)
+    b = a + length[:, None] * np.stack([np.cos(angle), np.sin(angle)], axis=1)
+    normal = np.stack([-np.sin(angle), np.cos(angle)], axis=1)
+    mid = 0.5 * (a + b) + rng.uniform(-bow, bow, n)[:, None] * length[:, None] * normal
+    return np.stack([a, b, mid], axis=1)
+
+
+def dense_distance(nodes, pairs, k=801):
+    """Distance of each pair of curves from k x k points along them (an upper bound within
+    ~1e-6 L_f of the exact one)."""
+    xi = np.linspace(0, 1, k)
+    out = []
+    for i, j in pairs:
+        pa = curve_point(np.repeat(nodes[i:i + 1], k, 0), xi)
+        pb = curve_point(np.repeat(nodes[j:j + 1], k, 0), xi)
+        out.append(np.sqrt(((pa[:, None] - pb[None]) ** 2).sum(-1)).min())
+    return np.array(out)
+
+
+def refined_distance(a, b):
+    """Distance of two curves: the dense minimum refined by L-BFGS-B on the squared
+    distance (Nelder-Mead), over xi in [0, 1]^2."""
+    xi = np.linspace(0, 1, 201)
+    pa, pb = curve_point(np.repeat(a[None], 201, 0), xi), curve_point(np.repeat(b[None], 201, 0), xi)
+    k = np.argmin(((pa[:, None] - pb[None]) ** 2).sum(-1))
+
+    def f(s):
+        gap = curve_point(b[None], s[1:]) - curve_point(a[None], s[:1])
+        return float((gap ** 2).sum())
+    res = minimize(f, [xi[k // 201], xi[k % 201]], bounds=[(0, 1), (0, 1)],
+                   method="Nelder-Mead", options={"xatol": 1e-13, "fatol": 1e-30})
+    return np.sqrt(min(res.fun, f(np.array([xi[k // 201], xi[k % 201]]))))
+
+
+def all_pairs(n):
+    i, j = np.triu_indices(n, 1)
+    return np.stack([i, j], axis=1)
+
+
+def test_distance_bound_is_a_lower_bound():
+    nodes = random_cells(60, 3.0)
+    pairs = all_pairs(60)[::7]
+    exact = dense_distance(nodes, pairs, k=201)
+    bound = distance_bound(nodes, pairs)
+    assert (bound <= exact + 1e-12).all()
+    assert np.corrcoef(bound, exact)[0, 1] > 0.99       # and a tight one for mild bows
+
+
+def test_closest_points_of_parallel_and_curved_cells():
+    # two straight parallel cells 0.01 apart, overlapping over half their length: distance
+    # exactly 0.01, at any xi on the overlap
+    na = np.array([[[0.0, 0.0], [1.0, 0.0], [0.5, 0.0]]])
+    nb = np.array([[[0.5, 0.01], [1.5, 0.01], [1.0, 0.01]]])
+    d, sa, sb = closest_points(na, nb, np.array([0.9]), np.array([0.1]))
+    assert d[0] == pytest.approx(0.01, abs=1e-14)
+    # random curved pairs that come close, among them nearly parallel ones whose minimum lies
+    # on an edge of [0, 1]^2 (a projection of the Newton step onto the box stopped there
+    # before, at 3 of these pairs): Newton from the closest samples reaches the refined
+    # minimum. Bows are up to 3% of the length, the 99th percentile of the cells of a network
+    # contracted to 60%; with 10% a curve pair can have two near-equal local minima, and the
+    # closest samples may start in the other's basin
+    nodes = random_cells(200, 4.0, seed=11, bow=0.03)
+    pairs, xi = closest_samples(nodes, all_pairs(200), 0.05)
+    d, _, _ = closest_points(nodes[pairs[:, 0]], nodes[pairs[:, 1]], xi[:, 0], xi[:, 1])
+    close = d < 0.05
+    assert close.sum() >= 10
+    for (i, j), got in zip(pairs[close], d[close]):
+        assert got <= refined_distance(nodes[i], nodes[j]) + 1e-9
+
+
+def test_near_pairs_equal_a_new_search_as_cells_move():
+    nodes = random_cells(300, 5.0, seed=5)
+    every = all_pairs(300)
+    near = NearPairs(lambda p: p[:, 0] % 3 != 2)        # some pairs never eligible
+    rng = np.random.default_rng(1)
+    moved = nodes.copy()
+    for step in range(12):
+        moved = moved + rng.normal(0, 0.004, moved.shape)
+        reach = 0.02 if step % 4 else 0.06
+        pairs, xi = near(moved, reach)
+        expect, expect_xi = closest_samples(moved, every[every[:, 0] % 3 != 2], reach)
+        assert np.array_equal(pairs, expect) and np.array_equal(xi, expect_xi)
+        # every pair within reach is there, and every listed pair has samples that close
+        d = dense_distance(moved, expect[:40], k=101)
+        assert (d <= reach + SPACING + 1e-12).all()
+    assert 1 < near.builds < 12            # the list is kept while valid, rebuilt when not
