@@ -156,13 +156,13 @@ def closest_samples(nodes: np.ndarray, pairs: np.ndarray, reach: float):
     pairs = pairs[distance_bound(nodes, pairs) <= reach + SPACING]    # no samples closer
     samples, first, counts = _samples(nodes)
     ca, cb = counts[pairs[:, 0]], counts[pairs[:, 1]]
-    sizes = ca * cb
+    sizes = ca * cb                                  # every sample pair of each cell pair
+    starts = np.cumsum(sizes) - sizes
     pair = np.repeat(np.arange(len(pairs)), sizes)
-    r = np.arange(pair.size) - np.repeat(np.cumsum(sizes) - sizes, sizes)
+    r = np.arange(pair.size) - np.repeat(starts, sizes)
     ia, ib = r // cb[pair], r % cb[pair]
     gap = np.hypot(*(samples[first[pairs[pair, 1]] + ib]
                      - samples[first[pairs[pair, 0]] + ia]).T)
-    starts = np.cumsum(sizes) - sizes
     least = np.minimum.reduceat(gap, starts) if len(pairs) else np.zeros(0)
     at = np.flatnonzero(gap == least[pair])
     best = at[np.unique(pair[at], return_index=True)[1]]     # the first least of each pair
