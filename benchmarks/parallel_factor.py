@@ -28,8 +28,8 @@ REPEATS = 5
 SOLVERS = [("petsc", "cholesky"), ("petsc", "lu"), ("mumps", "cholesky"), ("mumps", "lu")]
 
 
-def write_tangent(size: float, path: Path) -> int:
-    """Rank 0: the paper scene's tangent at the reference to `path`; returns its rows."""
+def write_tangent(size: float, path: Path):
+    """Rank 0: the paper scene's tangent at the reference to `path`."""
     import dolfinx.fem.petsc
 
     from fenics_fiber import scene
@@ -43,7 +43,6 @@ def write_tangent(size: float, path: Path) -> int:
     viewer = PETSc.Viewer().createBinary(str(path), "w", comm=MPI.COMM_SELF)
     A.view(viewer)
     viewer.destroy()
-    return A.getSize()[0]
 
 
 def load(path: Path, comm) -> PETSc.Mat:
