@@ -101,8 +101,7 @@ def main():
         path = out / f"tangent_{size:g}.bin"
         if comm.rank == 0:
             out.mkdir(parents=True, exist_ok=True)
-            if not path.exists():
-                write_tangent(size, path)
+            write_tangent(size, path)       # always fresh: no earlier file is trusted
         comm.Barrier()
         A = load(path, comm)
         for solver, kind in solvers:
