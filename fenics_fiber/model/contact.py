@@ -150,11 +150,12 @@ def distance_bound(nodes: np.ndarray, pairs: np.ndarray) -> np.ndarray:
         - bow[a] - bow[b]
 
 
-def closest_samples(nodes: np.ndarray, pairs: np.ndarray, reach: float):
+def closest_samples(nodes: np.ndarray, pairs: np.ndarray, reach: float, samples=None):
     """Of the cell pairs `pairs` (k, 2), those with samples within reach + SPACING, and the
-    xi of their closest pair of samples (the first of equal ones, cell a's samples outer)."""
+    xi of their closest pair of samples (the first of equal ones, cell a's samples outer).
+    samples: `_samples(nodes)` if already computed."""
     pairs = pairs[distance_bound(nodes, pairs) <= reach + SPACING]    # no samples closer
-    samples, first, counts = _samples(nodes)
+    samples, first, counts = _samples(nodes) if samples is None else samples
     ca, cb = counts[pairs[:, 0]], counts[pairs[:, 1]]
     sizes = ca * cb                                  # every sample pair of each cell pair
     starts = np.cumsum(sizes) - sizes
@@ -192,13 +193,14 @@ class NearPairs:
 
     def __call__(self, nodes: np.ndarray, reach: float):
         """(pairs (k, 2), xi starts (k, 2)) at the deformed cell nodes (cells, 3, 2)."""
+        samples = None
         if not self._valid(nodes, reach):
-            samples, first, counts = _samples(nodes)
-            pairs = _pairs_within(samples, first, counts, reach + self.skin + SPACING)
+            samples = _samples(nodes)
+            pairs = _pairs_within(*samples, reach + self.skin + SPACING)
             self.pairs = pairs[self.eligible(pairs)]
             self.nodes, self.reach = nodes.copy(), reach
             self.builds += 1
-        return closest_samples(nodes, self.pairs, reach)
+        return closest_samples(nodes, self.pairs, reach, samples)
 
 
 def segments_distance(A0, A1, B0, B1) -> np.ndarray:
