@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
+from fenics_fiber.analysis.figures import mechanisms_text
 from fenics_fiber.io.files import read_json
 from fenics_fiber.io.study_files import read_study
 
@@ -39,9 +40,7 @@ def table(study_dir: Path) -> list[str]:
                 per_level.setdefault(p["level"], []).append((p["stiffness"] / k0 - 1.0,
                                                              p["force"]))
     total = len(seeds) * (1 + len(per_level))
-    plastic = doc["scene"].get("mechanisms.plasticity", {})
-    label = (f"plasticity eps_y {plastic['yield_strain']:g}, H/EA {plastic['hardening']:g}"
-             if plastic.get("enabled") else "elastic")
+    label = mechanisms_text(doc["scene"]).removeprefix("; ") or "elastic"
     rows = [f"### {study_dir.name}: {label}; seeds {seeds}; virgin k = {mean_sem(virgin)} "
             f"(EA L_f units); probes certified stable: {certified} of {total}", "",
             "| level | k_rec / k_virgin − 1 | residual force F_rec |", "|---|---|---|"]
