@@ -1,10 +1,13 @@
-"""Cross-links of a formation study, per level (nothing is re-solved).
+"""Cross-links and released joint ends of a formation or rupture study, per level (nothing is
+re-solved).
 
 Usage: python studies/link_counts.py STUDY_DIR [STUDY_DIR ...] > table.md
 For each study and level, mean +- standard error over the seeds of: the links at the
 contracted state, the links at the end of the recovery, the links that formed during the
 recovery, the links broken during it, the strain energy and the largest displacement after
-recovery (EA L_f, L_f); and how many recovered states are flagged (of all seeds).
+recovery (EA L_f, L_f); the joint ends released at the contracted state and after recovery
+(rupture applies_to = "all"); and how many recovered states are flagged (of all seeds). Then,
+per seed, the eps_r of the contraction's first joint release.
 """
 import sys
 from pathlib import Path
@@ -40,20 +43,37 @@ def per_level(study: Path) -> dict:
                 contracted[round(level, 4)]["links"], end["links"],
                 end["links_formed"] - start["links_formed"],
                 end["links_broken"] - start["links_broken"], end["energy"],
-                end["max_displacement"], end["flagged"]))
+                end["max_displacement"], contracted[round(level, 4)].get("joint_ends_released", 0),
+                end.get("joint_ends_released", 0), end["flagged"]))
     return rows
+
+
+def first_releases(study: Path) -> dict:
+    """seed -> the eps_r of the first joint release in the contraction (None: none)."""
+    out = {}
+    for seed in read_study(study)["completed_seeds"]:
+        doc = read_json(study / f"seed_{seed}" / "results.json", "results")
+        loads = [s["eps_r"] for s in doc["states"] if s["phase"] == "contraction"
+                 and s.get("joint_ends_released", 0) > 0]
+        out[seed] = min(loads) if loads else None
+    return out
 
 
 def main(paths):
     for path in map(Path, paths):
         print(f"\n{path.name}\n")
         print("| level | links contracted | links recovered | formed in recovery | broken in "
-              "recovery | energy recovered | max displacement recovered | flagged |")
-        print("|---|---|---|---|---|---|---|---|")
+              "recovery | energy recovered | max displacement recovered | joint ends released "
+              "contracted | ... recovered | flagged |")
+        print("|---|---|---|---|---|---|---|---|---|---|")
         for level, r in sorted(per_level(path).items()):
             c = list(zip(*r))
-            print(f"| {level:.2f} | " + " | ".join(mean_sem(x) for x in c[:6])
-                  + f" | {sum(c[6])} of {len(r)} |")
+            print(f"| {level:.2f} | " + " | ".join(mean_sem(x) for x in c[:8])
+                  + f" | {sum(c[8])} of {len(r)} |")
+        first = first_releases(path)
+        if any(v is not None for v in first.values()):
+            print("\nfirst joint release in the contraction, eps_r: " + ", ".join(
+                f"seed {k} {'none' if v is None else f'{v:.3f}'}" for k, v in first.items()))
 
 
 if __name__ == "__main__":
