@@ -2,9 +2,9 @@
 
 Usage: python studies/probe_table.py STUDY_DIR [STUDY_DIR ...] > table.md
 Needs studies run with probe.enabled = true. For each study and level: the mean and standard
-error over seeds of k_rec / k_virgin - 1 (the recovered matrix's change of probe stiffness) and
-of the recovered state's residual radial force F (EA L_f units), and how many probes were
-certified stable.
+error over seeds of k_rec / k_virgin - 1 (the recovered matrix's change of probe stiffness), the
+range of k_rec / k_virgin over the seeds, and the mean of the recovered state's residual radial
+force F (EA L_f units); and how many probes were certified stable.
 """
 import sys
 from pathlib import Path
@@ -43,10 +43,12 @@ def table(study_dir: Path) -> list[str]:
     label = mechanisms_text(doc["scene"]).removeprefix("; ") or "elastic"
     rows = [f"### {study_dir.name}: {label}; seeds {seeds}; virgin k = {mean_sem(virgin)} "
             f"(EA L_f units); probes certified stable: {certified} of {total}", "",
-            "| level | k_rec / k_virgin − 1 | residual force F_rec |", "|---|---|---|"]
+            "| level | k_rec / k_virgin − 1 | k_rec / k_virgin: range | residual force F_rec |",
+            "|---|---|---|---|"]
     for level in sorted(per_level):
         dk, force = zip(*per_level[level])
-        rows.append(f"| {level:g} | {mean_sem(dk)} | {mean_sem(force)} |")
+        rows.append(f"| {level:g} | {mean_sem(dk)} | {1 + min(dk):.3g}–{1 + max(dk):.3g} | "
+                    f"{mean_sem(force)} |")
     return rows + [""]
 
 
