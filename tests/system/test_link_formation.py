@@ -9,8 +9,10 @@ formed position and rotation: by linear Timoshenko beam theory the link holds it
 shear force 6 EI phi_f / ((1 + Phi) L^2), Phi = 12 EI / (GA L^2), and the moment
 EI phi_f (2 - Phi) / ((1 + Phi) L); the bent fiber's contour exceeds its chord, so the link
 also pulls along it with the membrane force EA phi_f^2 / 15 (Euler-Bernoulli shape: a second-
-order effect, checked to 1%). Rupture: loaded past formation, the link breaks where its force
-reaches the critical force, after which B turns freely again and nothing stores energy.
+order effect, checked to 1%). The fibers' angle at formation is phi_f: a `max_angle` above it
+admits the link at the same load, one below forbids it. Rupture: loaded past formation, the
+link breaks where its force reaches the critical force, after which B turns freely again and
+nothing stores energy.
 """
 import math
 
@@ -34,7 +36,7 @@ LAM_F = PHI_F / PHI_MAX
 SHEAR = 12 * EI / (GA * L**2)
 
 
-def two_fibers(rupture_force=None, link_stiffness=1e6):
+def two_fibers(rupture_force=None, link_stiffness=1e6, max_angle=90.0):
     """The continuation of the two-fiber scene, its links and the dofs of B's tip."""
     net = Network(np.array([[1.0, 0.0], [0.0, 0.0], [0.0, G0], [1.0, G0]]),
                   np.array([[0, 1], [2, 3]]), domain_size=3.0, center=(5.0, 5.0), radius=0.1)
@@ -57,7 +59,7 @@ def two_fibers(rupture_force=None, link_stiffness=1e6):
                        link_stiffness * EA, link_stiffness * EI, constrained)
     tags = meshes.fiber_cells
     cell_segment = tags.values[np.argsort(tags.indices)] - 1
-    formation = {"enabled": True, "capture_distance": CAPTURE, "max_angle": 90.0,
+    formation = {"enabled": True, "capture_distance": CAPTURE, "max_angle": max_angle,
                  "exclude_crossings": True, "event_tolerance": 1e-9}
     rupture = defaults["mechanisms.rupture"] | {
         "enabled": rupture_force is not None, "critical_force": rupture_force or 1.0,
@@ -88,6 +90,17 @@ def test_the_link_forms_at_exactly_the_capture_distance(formed_and_released):
     assert CAPTURE - 1e-8 < formed[0]["distance"] <= CAPTURE
     assert formed[0]["segments"] == [0, 1] and len(links) == 1
     assert all(s.certified and s.stable for s in cont.states)
+
+
+@pytest.mark.parametrize("factor, forms", [(2.0, True), (1.3, True), (0.99, False)])
+def test_max_angle_admits_the_pair_up_to_its_angle(factor, forms):
+    cont, links, _ = two_fibers(max_angle=factor * math.degrees(PHI_F))
+    cont.run(0.75, 0.0)
+    formed = link_events(cont, "link_formed")
+    assert len(links) == len(formed) == int(forms)
+    if forms:
+        assert formed[0]["load"] == pytest.approx(LAM_F, rel=1e-8)
+        assert formed[0]["angle_deg"] == pytest.approx(math.degrees(PHI_F), rel=1e-6)
 
 
 def test_released_fibers_stay_joined_with_the_hand_calculated_residue(formed_and_released):
