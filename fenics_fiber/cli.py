@@ -253,39 +253,49 @@ def _quiet():
 def main(argv: list[str] | None = None) -> int:
     """The command line; every input or file error is one line on stderr and exit 2."""
     args = _parser().parse_args(argv)
+    return report_errors(lambda: _command(args))
+
+
+def _command(args) -> int:
+    if args.command == "scene-keys":
+        from fenics_fiber.scene import reference_text
+        print(reference_text())
+        return 0
+    if args.command == "network":
+        return network_command(args.scene, args.set, args.out, not args.no_mesh, args.source)
+    if args.command == "study":
+        return study_command(args.scene, args.set, args.out, args.metrics_only)
+    if args.command == "figures":
+        return figures_command(args.study_dir)
+    if args.command == "metrics":
+        return metrics_command(args.run_dir)
+    return run_command(args.scene, args.set, args.out)
+
+
+def report_errors(action, prog: str = "fenics-fiber") -> int:
+    """action()'s exit status (None: 0), with every input or file error as one line on stderr
+    (`prog: error: ...`) and exit 2; an interrupt exits 130. The command line's and the study
+    scripts' one way of failing."""
     try:
-        if args.command == "scene-keys":
-            from fenics_fiber.scene import reference_text
-            print(reference_text())
-            return 0
-        if args.command == "network":
-            return network_command(args.scene, args.set, args.out, not args.no_mesh,
-                                   args.source)
-        if args.command == "study":
-            return study_command(args.scene, args.set, args.out, args.metrics_only)
-        if args.command == "figures":
-            return figures_command(args.study_dir)
-        if args.command == "metrics":
-            return metrics_command(args.run_dir)
-        return run_command(args.scene, args.set, args.out)
+        return action() or 0
     except (SceneError, NetworkError, OutputError, RunConflict, DamagedFile, StudyError,
             DiskError, ImportFailed, RanksError) as err:
-        return _error(str(err))
+        return _error(prog, str(err))
     except OSError as err:                 # a full disk, a directory that went away, ...
         where = f"{err.filename}: " if err.filename else ""
         hint = ("; free some space and rerun the same command: finished work is kept"
                 if err.errno == errno.ENOSPC else "")
-        return _error(f"{where}{err.strerror or err}{hint}")
+        return _error(prog, f"{where}{err.strerror or err}{hint}")
     except MemoryError:
-        return _error("out of memory (the run is larger than this machine; see README, "
+        return _error(prog, "out of memory (the run is larger than this machine; see README, "
                       "known limits)")
     except KeyboardInterrupt:
-        print("fenics-fiber: interrupted; rerun the same command to resume", file=sys.stderr)
+        print(f"{prog}: interrupted; rerun the same command to resume", file=sys.stderr)
         return 130
 
 
-def _error(message: str) -> int:
-    print(f"fenics-fiber: error: {message}", file=sys.stderr)
+def _error(prog: str, message: str) -> int:
+    print(f"{prog}: error: {message}", file=sys.stderr)
     return 2
 
 

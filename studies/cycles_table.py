@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
+from fenics_fiber.cli import report_errors
 from fenics_fiber.io.files import read_json
 from fenics_fiber.io.study_files import read_study
 
@@ -85,4 +86,4 @@ def main(paths):
 
 
 if __name__ == "__main__":
-    main(sys.argv[1:])
+    sys.exit(report_errors(lambda: main(sys.argv[1:]), "cycles_table"))

@@ -4,7 +4,7 @@ Usage: python studies/memory_plots.py RUN13_DIR DYNAMIC_DIR --out docs
   DYNAMIC_DIR: a dynamic run with several levels (--set solver.path=dynamic)
 """
 import argparse
-import json
+import sys
 from pathlib import Path
 
 import matplotlib
@@ -12,15 +12,23 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
+from fenics_fiber.cli import report_errors  # noqa: E402
+from fenics_fiber.io.files import read_json  # noqa: E402
+from fenics_fiber.io.study_files import StudyError  # noqa: E402
+
 
 def branches(run: Path):
-    return [json.loads(p.read_text()) for p in sorted((run / "branches").glob("*.json"))]
+    """The checked branch records of a run directory."""
+    files = sorted((run / "branches").glob("*.json"))
+    if not files:
+        raise StudyError(f"{run}: no branch records (give the --out directory of "
+                         "`fenics-fiber run`)")
+    return [read_json(p, "branch record") for p in files]
 
 
-def static_paths(run: Path, out: Path):
+def static_paths(recs: list, out: Path):
     fig, ax = plt.subplots(1, 3, figsize=(13, 3.8), dpi=110)
     cmap = plt.get_cmap("viridis")
-    recs = branches(run)
     levels = sorted({r["level"] for r in recs if r["phase"] == "recovery"})
     for r in recs:
         eps = [s["eps_r"] for s in r["states"]]
@@ -47,8 +55,15 @@ def static_paths(run: Path, out: Path):
     plt.close(fig)
 
 
-def dynamic_residue(run: Path, out: Path):
+def dynamic_recoveries(run: Path) -> list:
+    """The recovery records of a run on the dynamic path."""
     recs = [r for r in branches(run) if r["phase"] == "recovery"]
+    if not all("time" in s for r in recs for s in r["states"]):
+        raise StudyError(f"{run}: not a run on the dynamic path (no times in its states)")
+    return recs
+
+
+def dynamic_residue(recs: list, out: Path):
     fig, ax = plt.subplots(1, 2, figsize=(9, 3.6), dpi=110)
     for r in recs:
         t = [s["time"] for s in r["states"]]
@@ -74,9 +89,10 @@ def main():
     ap.add_argument("--out", default="docs")
     args = ap.parse_args()
     out = Path(args.out)
-    static_paths(Path(args.run13), out)
-    dynamic_residue(Path(args.dynamic), out)
+    static, dynamic = branches(Path(args.run13)), dynamic_recoveries(Path(args.dynamic))
+    static_paths(static, out)       # both inputs checked before anything is drawn
+    dynamic_residue(dynamic, out)
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(report_errors(lambda: main(), "memory_plots"))

@@ -13,6 +13,8 @@ import sys
 import time
 from pathlib import Path
 
+from fenics_fiber.cli import report_errors
+
 ROOT = Path(__file__).resolve().parent.parent
 LEVELS = "[0.2, 0.4, 0.6]"
 
@@ -80,4 +82,4 @@ def main():
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(report_errors(lambda: main(), "memory_static"))

@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from fenics_fiber.analysis.figures import mechanisms_text
+from fenics_fiber.cli import report_errors
 from fenics_fiber.io.files import read_json
 from fenics_fiber.io.study_files import read_study
 
@@ -52,8 +53,12 @@ def table(study_dir: Path) -> list[str]:
     return rows + [""]
 
 
-if __name__ == "__main__":
-    if len(sys.argv) < 2:
+def main(paths):
+    if not paths:
         raise SystemExit(__doc__)
-    for d in sys.argv[1:]:
+    for d in paths:
         print("\n".join(table(Path(d))))
+
+
+if __name__ == "__main__":
+    sys.exit(report_errors(lambda: main(sys.argv[1:]), "probe_table"))

@@ -11,6 +11,7 @@ above.
 import sys
 from pathlib import Path
 
+from fenics_fiber.cli import report_errors
 from fenics_fiber.io.files import read_json
 from fenics_fiber.io.study_files import read_study
 
@@ -52,4 +53,4 @@ def main(paths):
 
 
 if __name__ == "__main__":
-    main(sys.argv[1:])
+    sys.exit(report_errors(lambda: main(sys.argv[1:]), "readout_table"))

@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
+from fenics_fiber.cli import report_errors
 from fenics_fiber.io.files import read_json
 from fenics_fiber.io.results import lookup
 from fenics_fiber.io.study_files import read_study
@@ -127,4 +128,4 @@ def main():
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(report_errors(lambda: main(), "reproduction_table"))

@@ -16,6 +16,8 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
+from fenics_fiber.cli import report_errors  # noqa: E402
+
 ROOT = Path(__file__).resolve().parent.parent
 FF = [sys.executable, "-m", "fenics_fiber.cli"]
 SWEEP = "[0.1, 0.2, 0.3, 0.4, 0.5, 0.6]"
@@ -96,4 +98,4 @@ def main():
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(report_errors(lambda: main(), "train_sweep"))

@@ -21,7 +21,9 @@ from pathlib import Path
 
 import numpy as np
 
+from fenics_fiber.cli import report_errors
 from fenics_fiber.io.files import read_json
+from fenics_fiber.io.study_files import StudyError
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENE = ROOT / "scenes" / "two-inclusions.toml"
@@ -136,6 +138,9 @@ def table(out: Path):
             if all((out / f"d{d:g}_{k}" / "study.json").exists()
                    for k in (case, "alone1", "alone2"))
             and (r := compare(out, d, case, level)) is not None]
+    if not rows:
+        raise StudyError(f"{out}: no finished two-inclusion studies (run "
+                         f"`python studies/two_inclusions.py run {out}` first)")
     (out / "table.json").write_text(json.dumps(rows, indent=1))
     print("| d | case | level | seeds | xi(2) incl. 1 − alone | xi(2) incl. 2 − alone | "
           "xi(2) alone (1, 2) | S band / control (ref) | S band / control | tension band / "
@@ -166,4 +171,4 @@ def main(argv):
 
 
 if __name__ == "__main__":
-    main(sys.argv[1:])
+    sys.exit(report_errors(lambda: main(sys.argv[1:]), "two_inclusions"))

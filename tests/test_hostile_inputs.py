@@ -21,15 +21,16 @@ def cli(*args, cwd=ROOT):
                           capture_output=True, text=True, cwd=cwd)
 
 
-def refused(p, *words, running=False):
-    """Exit 2 and exactly one line on stderr containing every word; no traceback. A run
-    that had started (`running`) may have printed its per-state progress lines before."""
+def refused(p, *words, running=False, prog="fenics-fiber"):
+    """Exit 2 and exactly one line on stderr (`prog: error: ...`) containing every word; no
+    traceback. A run that had started (`running`) may have printed its per-state progress
+    lines before."""
     lines = p.stderr.strip().splitlines()
     if running:
         assert not any("HDF5" in line or "Error" in line for line in lines), p.stderr[-1500:]
         lines = [line for line in lines if "Newton iterations" not in line]
     assert p.returncode == 2, (p.returncode, p.stderr[-1500:])
-    assert len(lines) == 1 and lines[0].startswith("fenics-fiber: error:"), p.stderr[-1500:]
+    assert len(lines) == 1 and lines[0].startswith(f"{prog}: error:"), p.stderr[-1500:]
     assert "Traceback" not in p.stderr + p.stdout
     for w in words:
         assert w in lines[0], (w, lines[0])
@@ -269,6 +270,35 @@ def test_figures_of_a_study_with_no_finished_seed(tmp_path):
                                          "completed_seeds": [], "levels": [], "r": []})
     refused(cli("figures", tmp_path), "no seed", "nothing to draw")
     assert not (tmp_path / "figures").exists()
+
+
+STUDY_SCRIPTS = {"cycles_table": [], "link_counts": [], "probe_table": [], "readout_table": [],
+                 "reproduction_table": ["label="], "two_inclusions": ["table"]}
+
+
+@pytest.mark.parametrize("script", sorted(STUDY_SCRIPTS))
+def test_study_scripts_on_what_is_not_a_study(tmp_path, script):
+    def table(d):
+        args = STUDY_SCRIPTS[script]
+        where = [args[0] + str(d)] if args and args[0].endswith("=") else [*args, str(d)]
+        return subprocess.run([sys.executable, str(ROOT / "studies" / f"{script}.py"), *where],
+                              capture_output=True, text=True, cwd=ROOT)
+    refused(table(tmp_path / "missing"), "missing", prog=script)
+    if script == "two_inclusions":                   # a folder of studies, not one
+        refused(table(tmp_path), "no finished two-inclusion studies", prog=script)
+        assert not (tmp_path / "table.json").exists()
+        return
+    (tmp_path / "study.json").write_text('{"format": "fenics_fiber.study/1", "lev')
+    refused(table(tmp_path), "study.json", prog=script)
+
+
+def test_memory_plots_checks_both_runs_before_drawing(tmp_path):
+    def plots(*dirs):
+        return subprocess.run([sys.executable, str(ROOT / "studies" / "memory_plots.py"),
+                               *map(str, dirs), "--out", str(tmp_path)],
+                              capture_output=True, text=True, cwd=ROOT)
+    refused(plots(tmp_path / "a", tmp_path / "b"), "no branch records", prog="memory_plots")
+    assert not list(tmp_path.glob("*.png"))
 
 
 @pytest.mark.parametrize("kind", ["empty", "run"])
