@@ -16,6 +16,7 @@ from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import numpy as np
+from fresh_output import fresh
 
 from fenics_fiber.io.files import read_json
 from fenics_fiber.io.results import lookup
@@ -61,7 +62,7 @@ ROUND_OFF = 1e-9    # a metric whose reference size is below this is round-off
 def run_setting(name: str, out: Path) -> Path:
     d = out / "accuracy" / name
     cmd = [sys.executable, "-m", "fenics_fiber.cli", "study", str(ROOT / "scenes/paper.toml"),
-           "--out", str(d), "--set", "output.xdmf=false", "--set", f"study.seeds={SEEDS}",
+           "--out", str(fresh(d)), "--set", "output.xdmf=false", "--set", f"study.seeds={SEEDS}",
            "--set", f"load.levels={LEVELS}"]
     for s in SETTINGS[name]:
         cmd += ["--set", s]

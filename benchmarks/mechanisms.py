@@ -13,6 +13,8 @@ import sys
 import time
 from pathlib import Path
 
+from fresh_output import fresh
+
 ROOT = Path(__file__).resolve().parent.parent
 PLASTIC = "mechanisms.plasticity."
 FORMATION = "mechanisms.formation."
@@ -30,8 +32,9 @@ CASES = {
 
 
 def case(out: Path, sets: list[str]) -> dict:
+    """Run one case into `out` (emptied first) and read its results."""
     cmd = [sys.executable, "-m", "fenics_fiber.cli", "run", str(ROOT / "scenes/paper.toml"),
-           *sum((["--set", s] for s in ["output.xdmf=false", *sets]), []), "--out", str(out)]
+           *sum((["--set", s] for s in ["output.xdmf=false", *sets]), []), "--out", str(fresh(out))]
     t0 = time.perf_counter()
     subprocess.run(cmd, check=True, capture_output=True, cwd=ROOT)
     wall = time.perf_counter() - t0

@@ -12,13 +12,15 @@ import sys
 import time
 from pathlib import Path
 
+from fresh_output import fresh
+
 ROOT = Path(__file__).resolve().parent.parent
 
 
 def program(out: Path, sets: list[str]) -> dict:
     cmd = [sys.executable, "-m", "fenics_fiber.cli", "run", str(ROOT / "scenes/paper.toml"),
            "--set", "output.xdmf=false", *sum((["--set", s] for s in sets), []),
-           "--out", str(out)]
+           "--out", str(fresh(out))]
     t0 = time.perf_counter()
     subprocess.run(cmd, check=True, capture_output=True, text=True)
     wall = time.perf_counter() - t0

@@ -20,6 +20,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from fresh_output import fresh
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
@@ -161,9 +162,9 @@ def main():
     for case in args.cases:
         size, density = (float(x) for x in case.split(":"))
         run_dir = base / f"{size:g}_{density:g}"
-        shutil.rmtree(run_dir, ignore_errors=True)
         row = {"size_Lf": size, "density": density,
-               **program(size, density, None if args.levels == "all" else args.levels, run_dir),
+               **program(size, density, None if args.levels == "all" else args.levels,
+                         fresh(run_dir)),
                **iteration_split(size, density)}
         rows.append(row)
         print(f"{size:>5g} L_f  density {density:g}: {row['dofs']} dofs, {row['wall_s']:.1f} s, "
