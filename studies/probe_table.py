@@ -12,8 +12,8 @@ from pathlib import Path
 import numpy as np
 
 from fenics_fiber.analysis.figures import mechanisms_text
+from fenics_fiber.analysis.probes import recovered_probes
 from fenics_fiber.cli import report_errors
-from fenics_fiber.io.files import read_json
 from fenics_fiber.io.study_files import read_study
 
 
@@ -26,21 +26,15 @@ def mean_sem(values) -> str:
 def table(study_dir: Path) -> list[str]:
     doc = read_study(study_dir)
     seeds = doc["completed_seeds"]
-    per_level, virgin, certified = {}, [], 0
-    for seed in seeds:
-        probes = read_json(study_dir / f"seed_{seed}" / "results.json",
-                           "seed results").get("probes")
-        if not probes:
-            raise SystemExit(f"probe_table: {study_dir}/seed_{seed}: no probes (run the study "
-                             "with --set probe.enabled=true)")
-        k0 = probes[0]["stiffness"]
-        virgin.append(k0)
-        for p in probes:
+    per_seed = recovered_probes(study_dir, seeds)
+    virgin = [r["virgin"]["stiffness"] for r in per_seed]
+    per_level, certified, total = {}, 0, 0
+    for r in per_seed:
+        for p in [r["virgin"], *r["recovered"].values()]:
             certified += p["certified"] and p["stable"]
-            if p["at"] == "recovered":
-                per_level.setdefault(p["level"], []).append((p["stiffness"] / k0 - 1.0,
-                                                             p["force"]))
-    total = len(seeds) * (1 + len(per_level))
+            total += 1
+        for level, p in r["recovered"].items():
+            per_level.setdefault(level, []).append((p["ratio"] - 1.0, p["force"]))
     label = mechanisms_text(doc["scene"]).removeprefix("; ") or "elastic"
     rows = [f"### {study_dir.name}: {label}; seeds {seeds}; virgin k = {mean_sem(virgin)} "
             f"(EA L_f units); probes certified stable: {certified} of {total}", "",

@@ -19,6 +19,7 @@ import numpy as np  # noqa: E402
 from matplotlib.collections import LineCollection  # noqa: E402
 
 from fenics_fiber.analysis import metrics as m  # noqa: E402
+from fenics_fiber.analysis.probes import recovered_probes  # noqa: E402
 from fenics_fiber.analysis.run_metrics import (  # noqa: E402
     all_at,
     cycle_states,
@@ -368,7 +369,37 @@ def draw_all(study_dir: Path) -> list[Path]:
     _size_effect(st, w)
     _programs(st, w)
     _inclusions(st, w)
+    _probe_stiffness(st, w)
     return w
+
+
+def _probe_stiffness(st: Study, written):
+    """The probe stiffness of the recovered matrix over the virgin one against the level:
+    each seed (grey) and the mean ± SE over seeds (log scale). Drawn when the study probed
+    the virgin and the recovered matrix."""
+    groups = {p["at"] for p in st.doc.get("probes", [])}
+    if not {"virgin", "recovered"} <= groups:
+        return
+    per_seed = recovered_probes(st.dir, st.doc["completed_seeds"])
+    levels = sorted({lv for r in per_seed for lv in r["recovered"]})
+    if not levels:                              # only probes of a cycle or a stage
+        return
+    fig, ax = plt.subplots(figsize=(4.2, 3.2))
+    for r in per_seed:
+        pts = sorted((lv, p["ratio"]) for lv, p in r["recovered"].items())
+        ax.plot(*zip(*pts), "-", color="0.75", lw=0.7)
+    ratios = [[r["recovered"][lv]["ratio"] for r in per_seed if lv in r["recovered"]]
+              for lv in levels]
+    sem = [np.std(x, ddof=1) / np.sqrt(len(x)) if len(x) > 1 else 0.0 for x in ratios]
+    ax.errorbar(levels, [np.mean(x) for x in ratios], yerr=sem, fmt="o-", color="k", ms=3,
+                capsize=2, label="mean ± SE")
+    ax.set_yscale("log")
+    ax.set_xlabel("$\\epsilon_r$ of the recovered level")
+    ax.set_ylabel("$k_{rec} / k_{virgin}$ (probe strain "
+                  f"{st.doc['scene']['probe']['strain']:g})")
+    ax.set_title("Probe stiffness of the recovered matrix (grey: each network)", fontsize=9)
+    ax.legend(fontsize=6)
+    st.save(fig, "probe_stiffness_recovered", written)
 
 
 def _inclusions(st: Study, written):

@@ -253,3 +253,6 @@ def test_a_study_of_a_load_program_aggregates_and_draws_it(tmp_path, program):
     assert r.returncode == 0, r.stderr[-2000:]
     name = "cycles_xi" if program == "cycles" else "train_sweep_readout"
     assert (out / "figures" / f"{name}.png").exists()
+    # the recovered probe stiffness: of the first cycle's recoveries; train_sweep has none
+    # outside its stages
+    assert (out / "figures" / "probe_stiffness_recovered.png").exists() == (program == "cycles")
