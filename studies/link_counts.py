@@ -39,12 +39,12 @@ def per_level(study: Path) -> dict:
             branch = [s for s in states if s["phase"] == "recovery" and s["level"] == level]
             if rec["status"] != "complete" or not branch:
                 continue
-            start, end = branch[0], branch[-1]
+            start, end, top = branch[0], branch[-1], contracted[round(level, 4)]
             rows.setdefault(level, []).append((
-                contracted[round(level, 4)]["links"], end["links"],
+                top["links"], end["links"],
                 end["links_formed"] - start["links_formed"],
                 end["links_broken"] - start["links_broken"], end["energy"],
-                end["max_displacement"], contracted[round(level, 4)].get("joint_ends_released", 0),
+                end["max_displacement"], top.get("joint_ends_released", 0),
                 end.get("joint_ends_released", 0), end["flagged"]))
     return rows
 
