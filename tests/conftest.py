@@ -33,9 +33,10 @@ def run_scene(tmp_path):
     from fenics_fiber import scene
     from fenics_fiber.experiment import single_beam
 
-    def run(name: str, *overrides: str, xdmf: bool = False):
-        resolved = scene.load(SCENES / f"{name}.toml",
-                              list(overrides) + [f"output.xdmf={'true' if xdmf else 'false'}"])
+    def run(name: str, *overrides: str, xdmf: bool | None = False):
+        """xdmf None: the scene's own output setting."""
+        output = [] if xdmf is None else [f"output.xdmf={'true' if xdmf else 'false'}"]
+        resolved = scene.load(SCENES / f"{name}.toml", list(overrides) + output)
         out = tmp_path / name
         out.mkdir(exist_ok=True)
         result = single_beam.run(resolved, out)

@@ -5,7 +5,7 @@ import sys
 
 import numpy as np
 import pytest
-from conftest import ROOT
+from conftest import ROOT, SCENES
 
 NO_PYVISTA = os.environ.get("FENICS_FIBER_NO_PYVISTA") == "1"   # set in the Debian-13 root only
 
@@ -30,6 +30,34 @@ def test_xdmf_time_series_round_trip(run_scene):
     tip = np.argmax(x[:, 0])
     assert u[tip, 1] == pytest.approx(r["tip"]["u_y"], abs=1e-12)
     assert np.all(np.abs(N) <= 1.05 * 10 * 1e-6)      # |EA eps| <= P: Gauss-point sampling
+
+
+@pytest.mark.parametrize("name,sets", [
+    ("cantilever", ()), ("column", ()),
+    ("cantilever", ("mechanisms.plasticity.enabled=true", "mechanisms.plasticity.yield_strain=1e-6",
+                    "load.alpha=2"))])
+def test_unloading_writes_its_xdmf_at_the_default_output_settings(run_scene, name, sets):
+    """Loading and unloading pass every load twice: the XDMF time is the load path length,
+    strictly increasing, and the last step holds the last state."""
+    from fenics_fiber import scene
+    from fenics_fiber.io.xdmf import read_xdmf
+    assert scene.load(SCENES / f"{name}.toml", [])["output"]["xdmf"] is True
+    r = run_scene(name, "load.unload=true", *sets, xdmf=None)
+    assert r["error"] is None and r["states"][-1]["load"] == 0.0
+    series = read_xdmf(r["out"] / "beam.xdmf")["series"]
+    times = np.array([t for t, _ in series["u"]])
+    loads = np.array([s["load"] for s in r["states"]])
+    assert len(times) == len(loads) and np.all(np.diff(times) > 0)
+    assert times == pytest.approx(np.concatenate([[loads[0]], loads[0] + np.cumsum(
+        np.abs(np.diff(loads)))]), abs=1e-12)
+    assert times[-1] == pytest.approx(2 * loads.max(), abs=1e-12)
+    x = read_xdmf(r["out"] / "beam.xdmf")["x"]
+    tip = np.argmax(x[:, 0])                      # both beams lie along +x, length 1
+    u_tip = series["u"][-1][1][tip]
+    assert u_tip[:2] == pytest.approx([r["tip"]["u_x"], r["tip"]["u_y"]], abs=1e-12)
+    if sets:      # the beam yielded: its permanent elongation is the tip's after unloading
+        assert r["plasticity"]["yielded_length"] > 0.1
+        assert r["tip"]["u_x"] == pytest.approx(r["plasticity"]["plastic_elongation"], rel=1e-9)
 
 
 @pytest.mark.skipif(NO_PYVISTA, reason="pyvista is installed in the host venv only")

@@ -154,6 +154,25 @@ class BeamModel:
         }
 
 
+class LoadPath:
+    """The XDMF time of a single-beam state: the length of the load path sum |d lam| up to
+    it, so lam itself while loading and 2 lam_max - lam while unloading. Strictly increasing
+    (a state at the previous state's load is written at the next representable time), as
+    an XDMF time series needs."""
+
+    def __init__(self):
+        self.load, self.length = None, None
+
+    def time(self, load: float) -> float:
+        if self.load is None:
+            self.length = load
+        else:
+            self.length = max(self.length + abs(load - self.load),
+                              np.nextafter(self.length, np.inf))
+        self.load = load
+        return self.length
+
+
 def run(scene: dict, out: Path, comm=MPI.COMM_WORLD) -> dict:
     """Run a single-beam scene; returns the results document (also written by the caller)."""
     timing = {}
@@ -162,13 +181,14 @@ def run(scene: dict, out: Path, comm=MPI.COMM_WORLD) -> dict:
     xdmf = BeamXDMF(out / "beam.xdmf", model.mesh, model.forms) if scene["output"]["xdmf"] \
         else None
     timing["build"] = time.perf_counter() - t0
+    path = LoadPath()
 
     def on_accept(state):
         state.extra.update(model.observables())
         if "apex_u_y" in model.prescribed:
             state.extra["apex"]["load"] = apex_reaction(model, cont)
         if xdmf is not None:
-            xdmf.write(state.load)
+            xdmf.write(path.time(state.load))
 
     t0 = time.perf_counter()
     cont = Continuation(model.forms, model.bcs, model.set_load, model.f_ref, scene["solver"],

@@ -24,7 +24,8 @@ class BeamXDMF:
     force is the cell average with the beam's own 2-point Gauss rule: with reduced integration
     the strains are accurate only at the Gauss (Barlow) points, and the cell midpoint carries a
     spurious zero-energy oscillation (1e3 x the true force in a slender cantilever). The
-    'time' of each step is the load parameter lam.
+    'time' of each step is the caller's: it must increase from step to step (the load path
+    length of a single beam, the load parameter of a network branch).
     """
 
     def __init__(self, path: Path, mesh, forms, cell_fields: dict | None = None):
