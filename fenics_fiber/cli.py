@@ -7,14 +7,18 @@ from __future__ import annotations
 
 import argparse
 import errno
+import os
+import signal
 import sys
 import time
+from contextlib import ExitStack, contextmanager
 from pathlib import Path
 
 from fenics_fiber import __version__
 from fenics_fiber.experiment.branch_store import RunConflict
 from fenics_fiber.experiment.budget import DiskError
 from fenics_fiber.io.files import DamagedFile
+from fenics_fiber.io.lock import DirectoryLocked, OutputLock
 from fenics_fiber.io.study_files import StudyError
 from fenics_fiber.network.graph import NetworkError
 from fenics_fiber.network.importers import ImportFailed
@@ -80,11 +84,21 @@ def output_dir(out: str) -> Path:
     return path
 
 
+@contextmanager
+def writing(directory: Path):
+    """Hold `directory` for this command (io.lock): DirectoryLocked when another process
+    writes it; a note when the lock of a process that died is taken over."""
+    with OutputLock(directory) as lock:
+        if lock.taken_over:
+            print(f"fenics-fiber: note: {directory}: took over the lock left by "
+                  f"{lock.taken_over}, which is no longer running", file=sys.stderr)
+        yield
+
+
 def run_command(scene_path: str, overrides: list[str], out: str) -> int:
     """`fenics-fiber run`: one scene into DIR (results.json, states, XDMF; a network run also
     metrics.json); exit 0, or 3 when a load could not be passed."""
     from fenics_fiber import scene as scene_mod
-    from fenics_fiber.experiment import budget
     resolved = scene_mod.load(scene_path, overrides)   # bad input fails before MPI starts
     from mpi4py import MPI
     if MPI.COMM_WORLD.size > 1:             # one line from rank 0, the others stop quietly
@@ -95,6 +109,12 @@ def run_command(scene_path: str, overrides: list[str], out: str) -> int:
                               f"study` to spread networks over ranks")
         return 2
     out_dir = output_dir(out)
+    with writing(out_dir):
+        return _run(resolved, scene_path, overrides, out_dir)
+
+
+def _run(resolved: dict, scene_path: str, overrides: list[str], out_dir: Path) -> int:
+    from fenics_fiber.experiment import budget
     budget.check(resolved, out_dir)
     _quiet()
     from fenics_fiber.io.files import write_json
@@ -137,17 +157,18 @@ def network_command(scene_path: str, overrides: list[str], out: str, mesh: bool,
     from fenics_fiber.network.cut import scene_network
     from fenics_fiber.network.files import save_network
     out_dir = output_dir(out)
-    t0 = time.perf_counter()
-    if source:        # the conversion is written as it is; the cut is applied when it is used
-        from fenics_fiber.network.importers import import_network
-        save_network(import_network(source, resolved), out_dir / "network.geom.json",
-                     resolved["network"])
-        resolved["network"]["file"] = str(out_dir / "network.geom.json")
-    net = scene_network(resolved, warn=lambda line: print(line, file=sys.stderr))
-    timing = {"generate": time.perf_counter() - t0}
-    if not source:
-        save_network(net, out_dir / "network.geom.json", resolved["network"])
-    _network_outputs(net, resolved, out_dir, mesh, timing)
+    with writing(out_dir):
+        t0 = time.perf_counter()
+        if source:    # the conversion is written as it is; the cut is applied when it is used
+            from fenics_fiber.network.importers import import_network
+            save_network(import_network(source, resolved), out_dir / "network.geom.json",
+                         resolved["network"])
+            resolved["network"]["file"] = str(out_dir / "network.geom.json")
+        net = scene_network(resolved, warn=lambda line: print(line, file=sys.stderr))
+        timing = {"generate": time.perf_counter() - t0}
+        if not source:
+            save_network(net, out_dir / "network.geom.json", resolved["network"])
+        _network_outputs(net, resolved, out_dir, mesh, timing)
     return 0
 
 
@@ -186,26 +207,36 @@ def study_command(scene_path: str, overrides: list[str], out: str,
     from mpi4py import MPI
 
     from fenics_fiber.experiment import budget
-    from fenics_fiber.experiment.study import run_study
     from fenics_fiber.io.study_files import check_study_dir
     comm, seeds = MPI.COMM_WORLD, resolved["study"]["seeds"]
     problem = None
-    if comm.rank == 0:             # one rank checks, every rank stops on what it found
-        try:
-            out_dir = output_dir(out)
-            scene_mod.check_network_files(resolved, seeds)
-            if metrics_only:
-                check_study_dir(out_dir, seeds)
-            else:
-                budget.check(resolved, out_dir, runs=len(seeds),
-                             parallel=min(comm.size, len(seeds)))
-        except (OutputError, SceneError, StudyError, budget.DiskError) as err:
-            problem = str(err)
-    problem = comm.bcast(problem, root=0)
-    if problem is not None:
-        if comm.rank == 0:
-            raise StudyError(problem)
-        return 2
+    with ExitStack() as held:      # rank 0 holds the directory for the whole study
+        if comm.rank == 0:         # one rank checks, every rank stops on what it found
+            try:
+                out_dir = output_dir(out)
+                held.enter_context(writing(out_dir))
+                scene_mod.check_network_files(resolved, seeds)
+                if metrics_only:
+                    check_study_dir(out_dir, seeds)
+                else:
+                    budget.check(resolved, out_dir, runs=len(seeds),
+                                 parallel=min(comm.size, len(seeds)))
+            except (OutputError, SceneError, StudyError, budget.DiskError,
+                    DirectoryLocked) as err:
+                problem = str(err)
+        problem = comm.bcast(problem, root=0)
+        if problem is not None:
+            if comm.rank == 0:
+                raise StudyError(problem)
+            return 2
+        return _study(resolved, scene_path, overrides, out, metrics_only)
+
+
+def _study(resolved: dict, scene_path: str, overrides: list[str], out: str,
+           metrics_only: bool) -> int:
+    from mpi4py import MPI
+
+    from fenics_fiber.experiment.study import run_study
     _quiet()
     doc = run_study(resolved, scene_path, overrides, Path(out),
                     progress=lambda line: print(line, flush=True), metrics_only=metrics_only)
@@ -226,7 +257,8 @@ def metrics_command(run_dir: str) -> int:
     if not (path / "results.json").exists():
         raise DamagedFile(path / "results.json", "missing (give the --out directory of a network "
                       "`fenics-fiber run`, or of one seed of a study)")
-    doc = evaluate_run(path)
+    with writing(path):
+        doc = evaluate_run(path)
     print(f"metrics: {len(doc['levels'])} levels of {doc['run']}; wrote {path / 'metrics.json'}")
     return 0
 
@@ -234,7 +266,11 @@ def metrics_command(run_dir: str) -> int:
 def figures_command(study_dir: str) -> int:
     """`fenics-fiber figures`: the paper's figures from a study directory."""
     from fenics_fiber.analysis.figures import draw_all
-    written = draw_all(Path(study_dir))
+    from fenics_fiber.io.study_files import read_study
+    path = Path(study_dir)
+    read_study(path)                  # a directory that is not a study gets no lock file
+    with writing(path):
+        written = draw_all(path)
     print(f"figures: wrote {len(written)} files to {Path(study_dir) / 'figures'}")
     return 0
 
@@ -272,14 +308,24 @@ def _command(args) -> int:
     return run_command(args.scene, args.set, args.out)
 
 
+class Terminated(KeyboardInterrupt):
+    """SIGTERM (a batch scheduler's time limit, `kill`), raised where Python next runs."""
+
+
+def _terminate(signum, frame):
+    raise Terminated()
+
+
 def report_errors(action, prog: str = "fenics-fiber") -> int:
     """action()'s exit status (None: 0), with every input or file error as one line on stderr
-    (`prog: error: ...`) and exit 2; an interrupt exits 130. The command line's and the study
-    scripts' one way of failing."""
+    (`prog: error: ...`) and exit 2; Ctrl-C exits 130 and SIGTERM 143, each saying that the
+    same command resumes; any other failure is one line naming the file that keeps its
+    traceback, exit 1. The command line's and the study scripts' one way of failing."""
+    previous = signal.signal(signal.SIGTERM, _terminate)
     try:
         return action() or 0
     except (SceneError, NetworkError, OutputError, RunConflict, DamagedFile, StudyError,
-            DiskError, ImportFailed, RanksError) as err:
+            DiskError, ImportFailed, RanksError, DirectoryLocked) as err:
         return _error(prog, str(err))
     except OSError as err:                 # a full disk, a directory that went away, ...
         where = f"{err.filename}: " if err.filename else ""
@@ -289,9 +335,39 @@ def report_errors(action, prog: str = "fenics-fiber") -> int:
     except MemoryError:
         return _error(prog, "out of memory (the run is larger than this machine; see README, "
                       "known limits)")
+    except Terminated:
+        _say(f"{prog}: terminated (SIGTERM); rerun the same command to resume")
+        return 143
     except KeyboardInterrupt:
-        print(f"{prog}: interrupted; rerun the same command to resume", file=sys.stderr)
+        _say(f"{prog}: interrupted; rerun the same command to resume")
         return 130
+    except Exception as err:               # noqa: BLE001 - a bug: no traceback on the screen
+        return _internal_error(prog, err)
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+def _say(line: str):
+    """line on stderr, from MPI rank 0 only when MPI is running (one line for a study)."""
+    mpi = sys.modules.get("mpi4py.MPI")
+    if mpi is None or not mpi.Is_initialized() or mpi.COMM_WORLD.rank == 0:
+        print(line, file=sys.stderr, flush=True)
+
+
+def _internal_error(prog: str, err: Exception) -> int:
+    """A failure that is not the input's: its traceback into a file, one line naming it."""
+    import tempfile
+    import traceback
+    path = Path(tempfile.gettempdir()) / f"fenics-fiber-error-{os.getpid()}.txt"
+    try:
+        path.write_text("".join(traceback.format_exception(err)))
+        where = f"the traceback is in {path}"
+    except OSError:
+        where = "its traceback could not be saved"
+    first = (str(err).splitlines() or [""])[0][:200]
+    print(f"{prog}: internal error: {type(err).__name__}: {first} (a defect of fenics-fiber, "
+          f"please report it; {where})", file=sys.stderr, flush=True)
+    return 1
 
 
 def _error(prog: str, message: str) -> int:

@@ -1,4 +1,5 @@
-"""Shared helpers: run a scene in-process and say which dolfinx this run covers."""
+"""Shared helpers: run a scene in-process, compare two runs' states, and say which dolfinx this
+run covers."""
 from __future__ import annotations
 
 import logging
@@ -56,3 +57,44 @@ def run_cli(scene_name: str, out, sets) -> dict:
     p = subprocess.run(args, capture_output=True, text=True, cwd=ROOT)
     assert p.returncode == 0, p.stderr[-2000:]
     return json.loads((Path(out) / "results.json").read_text())
+
+
+# What two runs must share (README, "Reproducibility"). One code path on one machine (a rerun,
+# a resume, a branch recomputed from its files, a saved network) is bitwise: compare with ==.
+# Two code paths that compute the same numbers with other kernels or in another order (the
+# elastic model against one with a mechanism out of reach) agree to round-off, on any CPU:
+ROUNDOFF = 1e-12        # states, energies, displacements, metrics: of the largest in the run
+EIGEN_REL = 1e-8        # the lowest eigenvalue (SLEPc to 1e-12 on a tangent that differs at
+                        # round-off; the lowest is ~1e-6 of the largest)
+NOISE = 1e-12           # residual and Newton-correction norms: round-off noise, absolute
+DISCRETE = {"negative_eigenvalues", "eps_r", "time", "phase", "level", "flagged", "stable",
+            "links", "links_formed", "links_broken", "how"}
+
+
+def assert_same_to_roundoff(a: list[dict], b: list[dict], keys, a_dir=None, b_dir=None):
+    """Two runs' states agree to round-off: discrete entries exactly, the round-off noise
+    (residual, newton_correction) below NOISE, min_eigenvalue to EIGEN_REL, every other value
+    and (with the directories) the saved fields w to ROUNDOFF of its largest magnitude."""
+    import numpy as np
+    assert len(a) == len(b)
+    for key in keys:
+        x = np.array([s[key] for s in a], dtype=object)
+        y = np.array([s[key] for s in b], dtype=object)
+        if key in DISCRETE:
+            assert list(x) == list(y), key
+            continue
+        assert [v is None for v in x] == [v is None for v in y], key
+        x, y = (np.array([np.nan if v is None else v for v in z], float) for z in (x, y))
+        if np.isnan(x).all():
+            continue
+        x, y = np.nan_to_num(x), np.nan_to_num(y)
+        if key in ("residual", "newton_correction"):
+            assert np.all(np.abs(x - y) <= NOISE), key
+        elif key == "min_eigenvalue":
+            assert np.all(np.abs(x - y) <= EIGEN_REL * np.abs(x) + NOISE), key
+        else:
+            assert np.all(np.abs(x - y) <= ROUNDOFF * np.abs(x).max()), key
+    if a_dir is not None:
+        for s, t in zip(a, b):
+            w, v = (np.load(Path(d) / r["state_file"])["w"] for d, r in ((a_dir, s), (b_dir, t)))
+            assert w.shape == v.shape and np.abs(w - v).max() <= ROUNDOFF * np.abs(w).max()

@@ -164,6 +164,7 @@ class LoadPath:
         self.load, self.length = None, None
 
     def time(self, load: float) -> float:
+        """The time of the next accepted state, at load `load`."""
         if self.load is None:
             self.length = load
         else:

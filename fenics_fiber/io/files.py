@@ -6,8 +6,9 @@
 - Arrays (.npy, .npz) are verified against the SHA-256 of the file's bytes, which the writer
   returns and the referencing JSON record keeps (a state's `state_sha256`, a run's `files`).
 
-Every write goes to a temporary file first and is renamed into place, so a killed run leaves
-the old file or the new one, never half of one. Non-finite floats are written as null.
+Every write goes to a temporary file first (named by the writing process, so two processes
+never share one) and is renamed into place, so a killed run leaves the old file or the new
+one, never half of one. Non-finite floats are written as null.
 """
 from __future__ import annotations
 
@@ -15,6 +16,7 @@ import hashlib
 import io
 import json
 import math
+import os
 from pathlib import Path
 
 import numpy as np
@@ -49,6 +51,11 @@ def _digest(data: dict) -> str:
     return hashlib.sha256(text.encode()).hexdigest()
 
 
+def _temporary(path: Path, suffix: str = "") -> Path:
+    """This process's temporary name for path: PATH.<pid>.tmp[suffix]."""
+    return path.with_name(f"{path.name}.{os.getpid()}.tmp{suffix}")
+
+
 def _replace(tmp: Path, path: Path, write) -> None:
     """write(tmp), then rename onto path; the temporary file never survives a failure."""
     try:
@@ -63,7 +70,7 @@ def write_json(path: Path, data: dict) -> dict:
     path = Path(path)
     doc = clean(data)
     doc["checksum"] = _digest(doc)
-    _replace(path.with_name(path.name + ".tmp"), path,
+    _replace(_temporary(path), path,
              lambda tmp: tmp.write_text(json.dumps(doc, indent=1, allow_nan=False)))
     return doc
 
@@ -98,7 +105,7 @@ def save_arrays(path: Path, **arrays) -> str:
     """np.savez of named arrays, atomically; returns the file's SHA-256."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    _replace(path.with_name(path.name + ".tmp.npz"), path,
+    _replace(_temporary(path, ".npz"), path,
              lambda tmp: np.savez(tmp, **arrays))
     return sha256_file(path)
 

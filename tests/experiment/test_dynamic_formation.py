@@ -1,11 +1,11 @@
-"""Cross-link formation on the dynamic path (8 L_f network, 20%): out of reach it gives bitwise
-the elastic dynamic results; each event is located inside its time step (the step is shortened
-until the criterion is just exceeded), so slowly and well damped the dynamic contraction forms
-the links the static continuation forms, each at the capture distance."""
+"""Cross-link formation on the dynamic path (8 L_f network, 20%): out of reach it gives the
+elastic dynamic results to round-off; each event is located inside its time step (the step is
+shortened until the criterion is just exceeded), so slowly and well damped the dynamic
+contraction forms the links the static continuation forms, each at the capture distance."""
 
 import numpy as np
 import pytest
-from conftest import run_cli
+from conftest import assert_same_to_roundoff, run_cli
 
 BASE = ["network.domain_size=8", "output.xdmf=false", "load.levels=[0.2]"]
 FORMATION = ["mechanisms.formation.enabled=true"]
@@ -27,10 +27,8 @@ def test_out_of_reach_is_the_elastic_dynamic_path(tmp_path):
     elastic = run(tmp_path / "elastic", *DYNAMIC)
     null = run(tmp_path / "null", *DYNAMIC, *FORMATION, "mechanisms.formation.max_angle=1e-9")
     assert len(null["states"]) == len(elastic["states"]) and not formed(null)
-    for s, t in zip(null["states"], elastic["states"]):
-        assert np.load(tmp_path / "null" / s["state_file"])["w"].tobytes() == \
-            np.load(tmp_path / "elastic" / t["state_file"])["w"].tobytes()
-        assert {k: s[k] for k in VALUES} == {k: t[k] for k in VALUES}
+    assert_same_to_roundoff(elastic["states"], null["states"], VALUES, tmp_path / "elastic",
+                            tmp_path / "null")
 
 
 def test_quasi_static_dynamics_forms_the_static_links(tmp_path):

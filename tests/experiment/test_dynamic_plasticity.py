@@ -1,11 +1,11 @@
 """Plasticity on the dynamic path (8 L_f network, 20%): internal variables are committed at
-every time step; out of reach it gives bitwise the elastic dynamic results; slowly and well
+every time step; out of reach it gives the elastic dynamic results to round-off; slowly and well
 damped, the dynamic contraction yields as the static continuation does (rate independence in
 the quasi-static limit); each level's dynamic contraction starts from the virgin matrix."""
 
 import numpy as np
 import pytest
-from conftest import run_cli
+from conftest import assert_same_to_roundoff, run_cli
 
 BASE = ["network.domain_size=8", "output.xdmf=false", "load.levels=[0.2]"]
 PLASTIC = ["mechanisms.plasticity.enabled=true", "mechanisms.plasticity.yield_strain=0.002"]
@@ -27,10 +27,8 @@ def test_out_of_reach_is_the_elastic_dynamic_path(tmp_path):
     null = run(tmp_path / "null", *DYNAMIC, "mechanisms.plasticity.enabled=true",
                "mechanisms.plasticity.yield_strain=10")
     assert len(null["states"]) == len(elastic["states"])
-    for s, t in zip(null["states"], elastic["states"]):    # the state files also hold the
-        assert np.load(tmp_path / "null" / s["state_file"])["w"].tobytes() == \
-            np.load(tmp_path / "elastic" / t["state_file"])["w"].tobytes()  # plastic arrays
-        assert {k: s[k] for k in VALUES} == {k: t[k] for k in VALUES}
+    assert_same_to_roundoff(elastic["states"], null["states"], VALUES, tmp_path / "elastic",
+                            tmp_path / "null")
     assert all(s["plastic_elongation"] == 0.0 for s in null["states"])
 
 

@@ -1,5 +1,5 @@
-"""Mechanisms on a 10 L_f network: off builds nothing; enabled out of reach gives bitwise the
-elastic results; plasticity and cross-link formation are rate independent (the step halved
+"""Mechanisms on a 10 L_f network: off builds nothing; enabled out of reach gives the elastic
+results to round-off (other kernels: conftest.assert_same_to_roundoff); plasticity and cross-link formation are rate independent (the step halved
 twice); every branch starts from its start state's internal variables and links, also when
 recomputed from the files; links break at the critical force."""
 import json
@@ -7,7 +7,7 @@ import subprocess
 
 import numpy as np
 import pytest
-from conftest import run_cli
+from conftest import assert_same_to_roundoff, run_cli
 
 BASE = ["network.domain_size=10", "load.levels=[0.2, 0.4]", "output.xdmf=false"]
 PLASTIC = ["mechanisms.plasticity.enabled=true", "mechanisms.plasticity.yield_strain=0.002"]
@@ -37,17 +37,15 @@ def test_off_builds_nothing(elastic):
     assert not any("plastic_elongation" in s for s in doc["states"])
 
 
-def test_out_of_reach_thresholds_give_bitwise_the_elastic_results(tmp_path, elastic):
+def test_out_of_reach_thresholds_give_the_elastic_results(tmp_path, elastic, plastic):
     out, ref = elastic
+    with pytest.raises(AssertionError):                 # the comparison sees a yield
+        assert_same_to_roundoff(ref["states"], plastic[1]["states"], VALUES)
     doc = run(tmp_path / "null", "mechanisms.plasticity.enabled=true",
               "mechanisms.plasticity.yield_strain=10")
     assert doc["effects"]["mechanisms"] == ["plasticity"]
-    assert len(doc["states"]) == len(ref["states"])
-    for s, t in zip(ref["states"], doc["states"]):
-        assert {k: s[k] for k in VALUES} == {k: t[k] for k in VALUES}
-        assert t["plastic_elongation"] == 0.0
-        w_ref = np.load(out / s["state_file"])["w"]
-        assert np.array_equal(np.load(tmp_path / "null" / t["state_file"])["w"], w_ref)
+    assert_same_to_roundoff(ref["states"], doc["states"], VALUES, out, tmp_path / "null")
+    assert all(t["plastic_elongation"] == 0.0 for t in doc["states"])
 
 
 def ends(doc):
@@ -113,20 +111,16 @@ def final_energies(doc):
             if s["eps_r"] in (0.0, 0.2, 0.4) and s["how"] != "event"}
 
 
-def test_formation_out_of_reach_gives_bitwise_the_elastic_results(tmp_path, elastic):
+def test_formation_out_of_reach_gives_the_elastic_results(tmp_path, elastic):
     # a capture distance alone is never out of reach: elastic fibers pass through each
     # other (distance 0); at this angle only exactly parallel cells could link
     out, ref = elastic
     doc = run(tmp_path / "null", *FORMATION, "mechanisms.formation.max_angle=1e-9",
               "mechanisms.formation.capture_distance=1e-9")
     assert doc["effects"]["mechanisms"] == ["formation"]
-    assert len(doc["states"]) == len(ref["states"])
-    for s, t in zip(ref["states"], doc["states"]):
-        assert {k: s[k] for k in VALUES + ("potential",)} == \
-            {k: t[k] for k in VALUES + ("potential",)}
-        assert t["links_formed"] == 0
-        assert np.array_equal(np.load(tmp_path / "null" / t["state_file"])["w"],
-                              np.load(out / s["state_file"])["w"])
+    assert_same_to_roundoff(ref["states"], doc["states"], VALUES + ("potential",), out,
+                            tmp_path / "null")
+    assert all(t["links_formed"] == 0 for t in doc["states"])
 
 
 def test_formation_is_rate_independent_and_leaves_a_residue(tmp_path, formed, elastic):
