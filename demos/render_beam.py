@@ -5,6 +5,7 @@ series back with pyvista and draws every accepted load step's deformed beam off-
 OUT/cantilever.png (colour: axial force). Usage: python demos/render_beam.py --out DIR
 """
 import argparse
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -13,6 +14,8 @@ ROOT = Path(__file__).resolve().parent.parent
 
 
 def render(xdmf: Path, png: Path):
+    if not os.environ.get("DISPLAY"):     # headless: EGL directly, without VTK's failed try of
+        os.environ.setdefault("VTK_DEFAULT_OPENGL_WINDOW", "vtkEGLRenderWindow")   # an X server
     import pyvista as pv
     pv.OFF_SCREEN = True
     reader = pv.get_reader(str(xdmf))

@@ -15,13 +15,10 @@ from contextlib import ExitStack, contextmanager
 from pathlib import Path
 
 from fenics_fiber import __version__
-from fenics_fiber.experiment.branch_store import RunConflict
-from fenics_fiber.experiment.budget import DiskError
+from fenics_fiber.errors import FiberError
 from fenics_fiber.io.files import DamagedFile
-from fenics_fiber.io.lock import DirectoryLocked, OutputLock
+from fenics_fiber.io.lock import OutputLock
 from fenics_fiber.io.study_files import StudyError
-from fenics_fiber.network.graph import NetworkError
-from fenics_fiber.network.importers import ImportFailed
 from fenics_fiber.scene import SceneError
 
 
@@ -61,11 +58,11 @@ def _parser() -> argparse.ArgumentParser:
     return p
 
 
-class OutputError(RuntimeError):
+class OutputError(FiberError, RuntimeError):
     """The output directory cannot be used; str() is one line naming it."""
 
 
-class RanksError(RuntimeError):
+class RanksError(FiberError, RuntimeError):
     """A command started on more MPI ranks than it can use; str() is one line."""
 
 
@@ -221,8 +218,7 @@ def study_command(scene_path: str, overrides: list[str], out: str,
                 else:
                     budget.check(resolved, out_dir, runs=len(seeds),
                                  parallel=min(comm.size, len(seeds)))
-            except (OutputError, SceneError, StudyError, budget.DiskError,
-                    DirectoryLocked) as err:
+            except FiberError as err:
                 problem = str(err)
         problem = comm.bcast(problem, root=0)
         if problem is not None:
@@ -324,8 +320,7 @@ def report_errors(action, prog: str = "fenics-fiber") -> int:
     previous = signal.signal(signal.SIGTERM, _terminate)
     try:
         return action() or 0
-    except (SceneError, NetworkError, OutputError, RunConflict, DamagedFile, StudyError,
-            DiskError, ImportFailed, RanksError, DirectoryLocked) as err:
+    except FiberError as err:
         return _error(prog, str(err))
     except OSError as err:                 # a full disk, a directory that went away, ...
         where = f"{err.filename}: " if err.filename else ""

@@ -17,8 +17,11 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable
 
+from fenics_fiber.errors import FiberError
+from fenics_fiber.io.inputs import read_input
 
-class SceneError(ValueError):
+
+class SceneError(FiberError, ValueError):
     """Bad scene input; str() is one line naming the key and what is allowed."""
 
     def __init__(self, key: str, allowed: str, got: Any = None):
@@ -693,18 +696,20 @@ def apply_overrides(raw: dict, overrides: list[str]) -> dict:
 def load(path: str | Path, overrides: list[str] = ()) -> dict:
     """Read, override and validate a scene file."""
     path = Path(path)
-    if not path.is_file():
+    if not path.exists():
         raise SceneError(str(path), "scene file not found")
-    try:
-        text = path.read_bytes().decode("utf-8")
-    except UnicodeDecodeError:
-        raise SceneError(str(path), "scene file is not UTF-8 text") from None
-    except OSError as err:
-        raise SceneError(str(path), f"cannot read the scene file ({err.strerror})") from None
-    try:
-        raw = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as err:
-        raise SceneError(str(path), f"not valid TOML: {err}") from None
+
+    def parse(data: bytes) -> dict:
+        try:
+            text = data.decode("utf-8")
+        except UnicodeDecodeError:
+            raise SceneError(str(path), "scene file is not UTF-8 text") from None
+        try:
+            return tomllib.loads(text)
+        except tomllib.TOMLDecodeError as err:
+            raise SceneError(str(path), f"not valid TOML: {err}") from None
+    raw = read_input(path, parse, lambda why: SceneError(str(path), f"scene file {why}"),
+                     "scene file (UTF-8 TOML)")
     if not raw:
         raise SceneError(str(path), "scene file is empty: it must at least give "
                          "[geometry] type")

@@ -330,6 +330,14 @@ GOOD = {"format": "fenics_fiber.network/1", "nodes": [[0, 0], [1, 0], [2, 0], [3
     (dict(GOOD, nodes=[[0, 0], [float("nan"), 0], [2, 0], [3, 1]]), "non-finite"),
     (dict(GOOD, domain_size=-5), "domain_size"),
     (dict(GOOD, attachment=[0.5]), "attachment"),
+    (dict(GOOD, nodes=[["0", "0"], ["1", "0"], ["2", "0"], ["3", "1"]]), "pairs of numbers"),
+    (dict(GOOD, nodes=[[0, 0], [1, 0], [2, 0], [3, 1], [3, 3]], attachment=[4]),
+     "on no segment, first nodes[4] (an attachment node)"),
+    (dict(GOOD, nodes=GOOD["nodes"] + [[-3, -3], [-3, -2]], segments=GOOD["segments"] + [[4, 5]],
+          attachment=[0]), "1 cluster(s) without an attachment node"),
+    (dict(GOOD, segments=[], attachment=[0]), "no segment"),
+    (dict(GOOD, nodes=[[0, 0], [1, 0]], segments=[[0, 1]]),
+     "no segment of this network is left outside"),
 ])
 def test_bad_network_file(tmp_path, content, words):
     path = tmp_path / "net.geom.json"

@@ -78,6 +78,7 @@ def test_demo_renders_png_with_pyvista(tmp_path):
     p = subprocess.run([sys.executable, str(ROOT / "demos" / "render_beam.py"), "--out",
                         str(tmp_path)], capture_output=True, text=True, cwd=ROOT)
     assert p.returncode == 0, p.stderr[-2000:]
+    assert "X server" not in p.stderr               # headless: no failed X attempt printed
     png = tmp_path / "cantilever.png"
     assert png.stat().st_size > 5000
     from PIL import Image

@@ -21,8 +21,10 @@ from pathlib import Path
 
 import numpy as np
 
+from fenics_fiber.errors import FiberError
 
-class DamagedFile(RuntimeError):
+
+class DamagedFile(FiberError, RuntimeError):
     """A file the program reads back is missing or fails its check; str() is one line."""
 
     def __init__(self, path: Path, reason: str):

@@ -18,10 +18,12 @@ import sys
 import time
 from pathlib import Path
 
+from fenics_fiber.errors import FiberError
+
 LOCK_NAME = ".fenics_fiber.lock"
 
 
-class DirectoryLocked(RuntimeError):
+class DirectoryLocked(FiberError, RuntimeError):
     """Another process writes the directory; str() is one line naming it and the holder."""
 
 

@@ -9,12 +9,13 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from fenics_fiber.errors import FiberError
 from fenics_fiber.io.files import DamagedFile, read_json
 
 STUDY_FORMAT = "fenics_fiber.study/1"
 
 
-class StudyError(RuntimeError):
+class StudyError(FiberError, RuntimeError):
     """A directory that is not a usable study; str() is one line naming it."""
 
 

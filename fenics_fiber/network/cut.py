@@ -44,10 +44,37 @@ def scene_network(scene: dict, warn=None) -> Network:
              f"= {p['min_segment']:g} L_f (first segments[{short[0]}], "
              f"{net.lengths()[short[0]]:.3g} L_f); they are kept and cost Newton iterations")
     if len(net.attachment):
+        _check_as_given(net, path, clamped=p["boundary"] == "clamped")
         return replace(net, report=dict(net.report, cut_by="the file (its attachment nodes "
                                         "are used as given)"))
-    return cut_inclusion(net, inc["diameter"], p["min_segment"], net.inclusion_centers(),
-                         2 * have if net.radii else None)
+    try:
+        return cut_inclusion(net, inc["diameter"], p["min_segment"], net.inclusion_centers(),
+                             2 * have if net.radii else None)
+    except NetworkError as err:                          # name the file it came from
+        raise NetworkError(err.key, f"{path}: {err.reason}") from None
+
+
+def _check_as_given(net: Network, path, clamped: bool):
+    """A cut network file is solvable as it is: segments, no node outside them and (with a
+    free outer boundary) no cluster without an attachment node, which would float free."""
+    def bad(what):
+        return NetworkError("network.file", f"{path}: {what}")
+    if not len(net.segments):
+        raise bad("has attachment nodes but no segment")
+    lone = np.setdiff1d(np.arange(len(net.nodes)), net.segments.ravel())
+    if len(lone):
+        raise bad(f"{len(lone)} node(s) on no segment, first nodes[{lone[0]}]"
+                  + (" (an attachment node)" if lone[0] in net.attachment else ""))
+    if clamped:
+        return
+    _, dropped, _ = _attached_clusters(net.segments, net.attachment)
+    if dropped:
+        g = nx.Graph(net.segments.tolist())
+        held = set(net.attachment.tolist())
+        free = min(min(c) for c in nx.connected_components(g) if not c & held)
+        raise bad(f"{dropped} cluster(s) without an attachment node would float free (first "
+                  f"the one holding nodes[{free}]); cut it without attachment nodes to drop "
+                  "them, or attach them")
 
 
 def _check_file_centers(net: Network, centers: list, path):
@@ -101,6 +128,10 @@ def cut_inclusion(net: Network, diameter: float, min_segment: float,
         counts = {key: counts[key] + done[key] for key in counts}
     attach = np.unique(np.concatenate(attach))
     E, dropped_clusters, dropped_segments = _attached_clusters(E, attach)
+    if not len(E):
+        raise NetworkError("inclusion.diameter", f"no segment of this network is left outside "
+                           f"the inclusion{'s' if len(disks) > 1 else ''} of diameter "
+                           f"{', '.join(f'{2 * R:g}' for R in radii)} L_f")
     is_attach = np.zeros(len(X), dtype=bool)
     is_attach[attach] = True
     X, E, remap = compact_with_map(X, E)

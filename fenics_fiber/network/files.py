@@ -7,6 +7,7 @@ from pathlib import Path
 import numpy as np
 
 from fenics_fiber.io.files import write_json
+from fenics_fiber.io.inputs import read_input
 from fenics_fiber.network.graph import Network, NetworkError
 
 NETWORK_FORMAT = "fenics_fiber.network/1"
@@ -34,10 +35,12 @@ def load_network(path: Path):
     NetworkError naming network.file, the count and the first offending entry."""
     def bad(what):
         return NetworkError("network.file", f"{path}: {what}")
-    try:
-        doc = json.loads(Path(path).read_bytes().decode("utf-8"))
-    except (OSError, UnicodeDecodeError, ValueError) as err:
-        raise bad(f"not a readable JSON file ({err.__class__.__name__})") from None
+    return read_input(path, lambda data: _parse(json.loads(data.decode("utf-8")), bad), bad,
+                      "JSON file")
+
+
+def _parse(doc, bad) -> Network:
+    """The Network of a parsed network.geom.json document, checked."""
     if not isinstance(doc, dict) or doc.get("format") != NETWORK_FORMAT:
         raise bad(f"not a {NETWORK_FORMAT} file (a JSON object with \"format\": "
                   f"\"{NETWORK_FORMAT}\")")
@@ -46,7 +49,10 @@ def load_network(path: Path):
             raise bad(f"has no '{key}'")
     nodes = _table(doc["nodes"], float, "nodes", bad)
     segments = _table(doc["segments"], int, "segments", bad)
-    attachment = np.asarray(doc.get("attachment", []))
+    attachment = doc.get("attachment", [])
+    if not isinstance(attachment, list) or not all(_is_number(i) for i in attachment):
+        raise bad("'attachment' must be a list of node indices")
+    attachment = np.asarray(attachment).reshape(-1)
     n = len(nodes)
     if not np.isfinite(nodes).all():
         i = int(np.flatnonzero(~np.isfinite(nodes).all(axis=1))[0])
@@ -125,8 +131,19 @@ def _check_geometry(nodes: np.ndarray, segments: np.ndarray, size: float, bad):
                       f"segments[{i}] = {segments[i].tolist()}")
 
 
+def _is_number(v) -> bool:
+    """A JSON number (not a string that looks like one, not true/false)."""
+    return isinstance(v, (int, float)) and not isinstance(v, bool)
+
+
 def _table(value, kind, name, bad) -> np.ndarray:
     """value as an (n, 2) array of kind, or bad(...) naming the entry."""
+    rows = value if isinstance(value, list) else None
+    if rows is None or not all(isinstance(r, list) and all(_is_number(v) for v in r)
+                               for r in rows):
+        first = next((i for i, r in enumerate(rows or [None]) if not (
+            isinstance(r, list) and all(_is_number(v) for v in r))), 0)
+        raise bad(f"'{name}' must be a list of pairs of numbers (first bad {name}[{first}])")
     try:
         arr = np.asarray(value, dtype=float)
     except (TypeError, ValueError):

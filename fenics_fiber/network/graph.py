@@ -12,8 +12,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from fenics_fiber.errors import FiberError
 
-class NetworkError(ValueError):
+
+class NetworkError(FiberError, ValueError):
     """Impossible network parameters; str() names the parameter."""
 
     def __init__(self, key: str, message: str):

@@ -4,11 +4,14 @@ network's report.
 """
 from __future__ import annotations
 
+import io
 import re
 from pathlib import Path
 
 import numpy as np
 
+from fenics_fiber.errors import FiberError
+from fenics_fiber.io.inputs import read_input
 from fenics_fiber.network.convert import to_network
 from fenics_fiber.network.graph import Network, NetworkError
 
@@ -16,7 +19,7 @@ BEAM_TYPES = ("B21", "B22", "B31", "B32")      # 2-node and 3-node beams: one se
 ATTACHMENT_SET = "CONNECT"                     # the .inp node set tied to the inclusion
 
 
-class ImportFailed(RuntimeError):
+class ImportFailed(FiberError, RuntimeError):
     """A foreign network file that cannot be converted; str() is one line naming it."""
 
 
@@ -27,27 +30,34 @@ def _bad(path, what) -> ImportFailed:
 def read_mat(path: Path) -> tuple[np.ndarray, np.ndarray]:
     """`nodes` (N x 2, or N x 3 with z dropped) and `fibers` (M x 2, 1-based) of a MATLAB
     file: v5/v7 through scipy.io, v7.3 (HDF5) through h5py (whose arrays are transposed)."""
+    return read_input(path, lambda data: _parse_mat(path, data), lambda why: _bad(path, why),
+                      "MATLAB file")
+
+
+def _parse_mat(path, data: bytes) -> tuple[np.ndarray, np.ndarray]:
     import scipy.io
     try:
-        d = scipy.io.loadmat(str(path))
+        d = scipy.io.loadmat(io.BytesIO(data))
     except NotImplementedError:                  # v7.3: HDF5
         import h5py
-        with h5py.File(path, "r") as f:
+        with h5py.File(io.BytesIO(data), "r") as f:
             d = {k: np.asarray(f[k]).T for k in ("nodes", "fibers") if k in f}
-    except (OSError, ValueError) as err:
-        raise _bad(path, f"not a readable MATLAB file ({err})") from None
     for key in ("nodes", "fibers"):
         if key not in d:
             raise _bad(path, f"has no variable '{key}'")
-    nodes, fibers = np.asarray(d["nodes"], float), np.asarray(d["fibers"], float)
+    try:
+        nodes, fibers = np.asarray(d["nodes"], float), np.asarray(d["fibers"], float)
+    except (TypeError, ValueError):
+        raise _bad(path, "nodes and fibers must be numeric arrays") from None
     if nodes.ndim != 2 or nodes.shape[1] not in (2, 3) or fibers.ndim != 2 or \
             fibers.shape[1] != 2:
         raise _bad(path, f"nodes must be N x 2 or N x 3 and fibers M x 2 (got "
                    f"{list(nodes.shape)} and {list(fibers.shape)})")
-    if not np.isfinite(nodes).all() or (fibers != np.round(fibers)).any() or \
-            fibers.min() < 1 or fibers.max() > len(nodes):
-        raise _bad(path, f"fibers must be 1-based node indices 1..{len(nodes)} and nodes "
-                   "finite")
+    if not np.isfinite(nodes).all() or not np.isfinite(fibers).all() or len(fibers) == 0 or \
+            (fibers != np.round(fibers)).any() or fibers.min() < 1 or \
+            fibers.max() > len(nodes):
+        raise _bad(path, f"fibers must be 1-based node indices 1..{len(nodes)} (at least "
+                   "one) and nodes finite")
     return nodes[:, :2], fibers.astype(np.int64) - 1
 
 
@@ -65,12 +75,13 @@ def from_mat(path: Path, domain_size: float) -> Network:
 def read_inp(path: Path) -> tuple[dict, list, list]:
     """({node id: (x, y)}, [(id_a, id_b)] of the beam elements (end nodes of 3-node ones),
     [attachment node ids] of the CONNECT set) of an Abaqus input file."""
-    try:
-        lines = Path(path).read_text().splitlines()
-    except (OSError, UnicodeDecodeError) as err:
-        raise _bad(path, f"not a readable text file ({err.__class__.__name__})") from None
+    return read_input(path, lambda data: _parse_inp(path, data.decode("utf-8")),
+                      lambda why: _bad(path, why), "Abaqus input (text) file")
+
+
+def _parse_inp(path, text: str) -> tuple[dict, list, list]:
     nodes, elements, attach, block = {}, [], [], None
-    for number, raw in enumerate(lines, 1):
+    for number, raw in enumerate(text.splitlines(), 1):
         line = raw.strip()
         if not line or line.startswith("**"):
             continue
@@ -80,7 +91,10 @@ def read_inp(path: Path) -> tuple[dict, list, list]:
         fields = [f for f in re.split(r"[,\s]+", line) if f]
         try:
             if block == "node":
-                nodes[int(fields[0])] = (float(fields[1]), float(fields[2]))
+                xy = (float(fields[1]), float(fields[2]))
+                if not np.isfinite(xy).all():
+                    raise ValueError
+                nodes[int(fields[0])] = xy
             elif block == "beam":
                 elements.append((int(fields[1]), int(fields[-1])))
             elif block == "attach":
@@ -118,6 +132,8 @@ def from_inp(path: Path, domain_size: float, diameter: float) -> Network:
         raise _bad(path, f"{len(missing)} element node(s) without a *NODE entry, "
                    f"first {missing[0]}")
     beams = [e for e in elements if e[0] != e[1]]
+    if not beams:
+        raise _bad(path, "every beam element joins a node to itself")
     _, first = np.unique(np.sort(np.array(beams), axis=1), axis=0, return_index=True)
     pairs = [beams[i] for i in sorted(first)]
     ids = sorted({i for e in pairs for i in e})

@@ -75,23 +75,51 @@ def damage(path, at=0.5, size=1024):
 
 
 # -- kills ---------------------------------------------------------------------------------------
-def kill_after_new_states(proc, out, grow, timeout=300.0):
+def kill_after_new_states(proc, out, grow, timeout=300.0, ranks_only=False):
     """kill -9 the process group of `proc` once `grow` more state files exist under `out` than
     when it started (a point inside the work, however fast the machine); True if it was killed
-    before it ended on its own."""
+    before it ended on its own. ranks_only: SIGTERM to the MPI ranks instead (what mpirun and
+    a batch scheduler send them), and wait for them to end."""
     def count():
         return sum(1 for _ in out.rglob("*.npz")) if out.exists() else 0
     target, t0 = count() + grow, time.monotonic()
     while proc.poll() is None and count() < target and time.monotonic() - t0 < timeout:
         time.sleep(0.02)
     killed = proc.poll() is None
-    if killed:
+    if killed and ranks_only:
+        subprocess.run(["pkill", "-TERM", "-P", str(proc.pid)], capture_output=True)
+    elif killed:
         os.killpg(proc.pid, signal.SIGKILL)
     proc.wait()
     # ranks that mpirun had started outside its process group (seen in a chroot) would outlive
-    # it: they are found by the output directory on their command line
+    # it: they are found by the output directory on their command line; the next writer of
+    # `out` starts once they are gone (they hold its lock until then)
     subprocess.run(["pkill", "-9", "-f", str(out)], capture_output=True)
+    while subprocess.run(["pgrep", "-f", str(out)], capture_output=True).returncode == 0:
+        time.sleep(0.05)
     return killed
+
+
+def test_sigterm_ends_a_run_in_one_line_and_the_rerun_is_uninterrupted(tmp_path,
+                                                                       fine_reference):
+    out = tmp_path / "terminated"
+    proc = subprocess.Popen(run_args(out, "load.record_every=0.005"), cwd=ROOT,
+                            start_new_session=True, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.PIPE, text=True)
+    def count():
+        return sum(1 for _ in out.rglob("*.npz")) if out.exists() else 0
+    while proc.poll() is None and count() < 6:
+        time.sleep(0.02)
+    assert proc.poll() is None, "the run ended before it could be terminated"
+    proc.send_signal(signal.SIGTERM)
+    err = proc.communicate()[1]
+    assert proc.returncode == 143 and "Traceback" not in err
+    assert err.strip().splitlines()[-1] == ("fenics-fiber: terminated (SIGTERM); rerun the "
+                                            "same command to resume")
+    assert (out / ".fenics_fiber.lock").read_text() == "" and not list(out.rglob("*.tmp*"))
+    p = run(out, "load.record_every=0.005")
+    assert "resuming at" in p.stdout or "reused" in p.stdout
+    assert_same_report(out, fine_reference)
 
 
 def test_several_kills_of_a_run_then_the_uninterrupted_report(tmp_path, fine_reference):
@@ -132,6 +160,12 @@ def test_several_kills_of_an_mpi_study_then_the_uninterrupted_numbers(tmp_path):
     assert p.returncode == 0, p.stderr[-2000:]
     out = tmp_path / "killed"
     rng = np.random.default_rng(3)
+    proc = subprocess.Popen(study_args(out), cwd=ROOT, env=env, start_new_session=True,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    assert kill_after_new_states(proc, out, 4, ranks_only=True), "the study ended first"
+    err = proc.stderr.read()         # SIGTERM: each rank ends with 143, rank 0 says so
+    assert proc.returncode == 143 and "Traceback" not in err
+    assert err.count("terminated (SIGTERM); rerun the same command to resume") == 1
     kills = 0
     for grow in rng.integers(2, 12, size=3):
         proc = subprocess.Popen(study_args(out), cwd=ROOT, env=env, start_new_session=True,

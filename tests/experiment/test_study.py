@@ -139,6 +139,30 @@ def test_figures_from_the_study_files(serial, tmp_path):
     assert "plasticity eps_y 0.005, H/EA 0.1, tension only" in st.footer()
 
 
+def test_sigterm_while_drawing_figures_ends_in_one_line(serial, tmp_path, monkeypatch, capsys):
+    import os
+    import signal
+    import time
+
+    from fenics_fiber import cli
+    from fenics_fiber.analysis import figures
+    out, _ = serial
+    copy = tmp_path / "copy"
+    shutil.copytree(out, copy)
+
+    def terminated_while_drawing(study_dir):
+        os.kill(os.getpid(), signal.SIGTERM)
+        time.sleep(30)                 # the handler raises here
+        raise AssertionError("SIGTERM was not handled")
+    monkeypatch.setattr(figures, "draw_all", terminated_while_drawing)
+    before = signal.getsignal(signal.SIGTERM)
+    assert cli.main(["figures", str(copy)]) == 143
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == ["fenics-fiber: terminated (SIGTERM); rerun the same command to resume"]
+    assert (copy / ".fenics_fiber.lock").read_text() == ""          # released
+    assert signal.getsignal(signal.SIGTERM) is before               # restored
+
+
 def test_a_failing_seed_is_reported_and_the_others_finish(tmp_path, monkeypatch):
     """A seed whose run crashes is listed in study.json with its error; the other seed's
     metrics are aggregated; the command's summary names the failed seed."""

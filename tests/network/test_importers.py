@@ -59,6 +59,26 @@ def test_bad_foreign_files(tmp_path):
     mat.write_bytes(b"not a mat file at all" * 20)
     with pytest.raises(ImportFailed, match="not a readable MATLAB file"):
         read_mat(mat)
+    mat.write_text("hello world\n")            # scipy's own IndexError, inside the reader
+    with pytest.raises(ImportFailed, match="junk.mat: not a readable MATLAB file"):
+        read_mat(mat)
+    mat.write_bytes(b"")
+    with pytest.raises(ImportFailed, match="junk.mat: not a readable MATLAB file"):
+        read_mat(mat)
+    with pytest.raises(ImportFailed, match="is a directory"):
+        read_mat(tmp_path)
+    nan = tmp_path / "nan.inp"
+    nan.write_text("*NODE\n1, nan, 0.0\n2, 1.0, 0.0\n*ELEMENT, TYPE=B21, ELSET=F\n1, 1, 2\n")
+    with pytest.raises(ImportFailed, match="line 2 cannot be read"):
+        from_inp(nan, 23.0, 2.0)
+    loops = tmp_path / "loops.inp"
+    loops.write_text("*NODE\n1, 0.0, 0.0\n*ELEMENT, TYPE=B21, ELSET=F\n1, 1, 1\n")
+    with pytest.raises(ImportFailed, match="joins a node to itself"):
+        from_inp(loops, 23.0, 2.0)
+    binary = tmp_path / "binary.inp"
+    binary.write_bytes(b"\xff\xfe*NODE\n")
+    with pytest.raises(ImportFailed, match="binary.inp: not a readable Abaqus input"):
+        from_inp(binary, 23.0, 2.0)
 
 
 def test_cli_from_writes_the_converted_network(tmp_path):
