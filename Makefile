@@ -4,7 +4,7 @@ PY := .venv/bin/python
 FF := .venv/bin/fenics-fiber
 MPIRUN := mpirun $(if $(filter 0,$(shell id -u)),--allow-run-as-root,) -n 2
 
-.PHONY: setup test demo study bench clean
+.PHONY: setup test demo study bench fuzz clean
 
 setup:
 	@tools/setup.sh
@@ -24,6 +24,15 @@ demo: setup
 study: setup
 	$(MPIRUN) $(FF) study scenes/paper.toml --out out/study
 	$(FF) figures out/study
+
+# the long fuzzing campaign (random, not derandomised): 1,000 valid scenes, 5,000 invalid
+# values, 500 mutated files of each kind; tallies in out/fuzz/report.jsonl
+fuzz: setup
+	mkdir -p out/fuzz && rm -f out/fuzz/report.jsonl
+	FENICS_FIBER_FUZZ=campaign FENICS_FIBER_FUZZ_VALID=$${VALID:-1000} \
+	    FENICS_FIBER_FUZZ_INVALID=$${INVALID:-5000} FENICS_FIBER_FUZZ_FILES=$${FILES:-500} \
+	    FENICS_FIBER_FUZZ_REPORT=$(CURDIR)/out/fuzz/report.jsonl \
+	    $(PY) -m pytest -q -p no:cacheprovider tests/fuzz
 
 bench: setup
 	$(PY) benchmarks/beam_convergence.py --out out/bench

@@ -353,9 +353,10 @@ def _internal_error(prog: str, err: Exception) -> int:
     """A failure that is not the input's: its traceback into a file, one line naming it."""
     import tempfile
     import traceback
-    path = Path(tempfile.gettempdir()) / f"fenics-fiber-error-{os.getpid()}.txt"
     try:
-        path.write_text("".join(traceback.format_exception(err)))
+        fd, path = tempfile.mkstemp(prefix="fenics-fiber-error-", suffix=".txt")
+        with os.fdopen(fd, "w") as f:
+            f.write("".join(traceback.format_exception(err)))
         where = f"the traceback is in {path}"
     except OSError:
         where = "its traceback could not be saved"

@@ -34,12 +34,16 @@ class SceneError(FiberError, ValueError):
 
 @dataclass(frozen=True)
 class Field:
-    """One scene key: accepted types, default, meaning and allowed values."""
+    """One scene key: accepted types, default, meaning and allowed values. `domain` states the
+    allowed values as data where they are a range or a set (what tools such as the suite's
+    fuzzing draw from): ("number", lo, hi, open_lo, open_hi), ("int", lo, hi) or
+    ("choice", options); () for the others (text, booleans, lists with their own check)."""
     kind: type | tuple          # python type(s) accepted
     default: Any
     doc: str
     check: Callable[[Any], bool] | None = None
     allowed: str = ""           # human text for the check
+    domain: tuple = ()
 
 
 def _fmt(x) -> str:
@@ -52,7 +56,7 @@ def _num(doc, default, lo=-1e6, hi=1e6, open_lo=False, open_hi=False):
         return (math.isfinite(v) and (v > lo if open_lo else v >= lo)
                 and (v < hi if open_hi else v <= hi))
     text = f"a number in {'(' if open_lo else '['}{_fmt(lo)}, {_fmt(hi)}{')' if open_hi else ']'}"
-    return Field((int, float), default, doc, check, text)
+    return Field((int, float), default, doc, check, text, ("number", lo, hi, open_lo, open_hi))
 
 
 def _positive(doc, default, hi=1e6):
@@ -64,12 +68,13 @@ def _event_tolerance(mechanism: str) -> Field:
 
 
 def _choice(doc, default, options):
-    return Field(str, default, doc, lambda v: v in options, "one of " + ", ".join(options))
+    return Field(str, default, doc, lambda v: v in options, "one of " + ", ".join(options),
+                 ("choice", tuple(options)))
 
 
 def _int(doc, default, lo, hi):
     return Field(int, default, doc, lambda v: lo <= v <= hi,
-                 f"an integer in [{lo}, {hi}]")
+                 f"an integer in [{lo}, {hi}]", ("int", lo, hi))
 
 
 def _vector2(doc, default):
@@ -398,8 +403,8 @@ SCHEMA: dict[str, dict[str, Field]] = {
         "enabled": Field(bool, False, "networks: probe stiffness of the states of probe.at "
                          "(two extra solves at eps_r +- probe.strain each; rigid inclusions, "
                          "static path)"),
-        "strain": _num("probe: the radial strain step d of the central differences", 0.01, 0.0,
-                       0.1, open_lo=True),
+        "strain": _num("probe: the radial strain step d of the central differences (below "
+                       "1e-6 they would be round-off)", 0.01, 1e-6, 0.1),
         "at": Field(list, ["virgin", "recovered"], "probe: which states: virgin (the "
                     "reference), contracted (every state with all inclusions at a level, of "
                     "every contraction branch), recovered (the end of every recovery)",
@@ -472,20 +477,7 @@ def _check_consistency(s: dict) -> None:
             (dyn["ramp_time"] + dyn["hold_time"]) / dyn["time_step"] > 1e6:
         raise SceneError("dynamics.time_step", "(ramp_time + hold_time) / time_step must not "
                          "exceed 1e6 time steps", dyn["time_step"])
-    if load["type"] == "end_rotation" and not (g["type"] == "straight" and
-                                               sup["start"] == "clamped"):
-        raise SceneError("load.type", "end_rotation needs a straight beam with "
-                         "supports.start = 'clamped'")
-    if load["type"] == "apex_displacement" and g["type"] != "toggle":
-        raise SceneError("load.type", "apex_displacement needs geometry.type = 'toggle'")
-    if g["type"] == "toggle":
-        if load["type"] != "apex_displacement":
-            raise SceneError("load.type", "a toggle frame takes load.type = 'apex_displacement'")
-        if sup["start"] == "free":
-            raise SceneError("supports.start", "a toggle frame needs clamped or pinned supports")
-    if load["type"] == "compression" and not (sup["start"] == "clamped" and sup["end"] == "free"):
-        raise SceneError("load.type", "compression (P/P_cr) is defined for a clamped-free "
-                         "column: supports.start = 'clamped', supports.end = 'free'")
+    _check_beam_loads(s)
     if (g["type"] == "network") != (load["type"] == "contraction"):
         raise SceneError("load.type", "a network takes load.type = 'contraction', and only a "
                          "network does", load["type"])
@@ -513,8 +505,39 @@ def _check_consistency(s: dict) -> None:
         raise SceneError("load.program", f"{load['program']} needs load.recovery = true and "
                          "solver.path = 'static'", load["program"])
     _check_link_mechanisms(s)
+
+
+def _check_beam_loads(s: dict) -> None:
+    """The single-beam loads and supports that make a defined problem."""
+    g, load, sup = s["geometry"], s["load"], s["supports"]
+    if load["type"] == "end_rotation" and not (g["type"] == "straight" and
+                                               sup["start"] == "clamped"):
+        raise SceneError("load.type", "end_rotation needs a straight beam with "
+                         "supports.start = 'clamped'")
+    if load["type"] == "apex_displacement" and g["type"] != "toggle":
+        raise SceneError("load.type", "apex_displacement needs geometry.type = 'toggle'")
+    if g["type"] == "toggle":
+        if load["type"] != "apex_displacement":
+            raise SceneError("load.type", "a toggle frame takes load.type = 'apex_displacement'")
+        if sup["start"] == "free":
+            raise SceneError("supports.start", "a toggle frame needs clamped or pinned supports")
+    if load["type"] == "compression" and not (sup["start"] == "clamped" and sup["end"] == "free"):
+        raise SceneError("load.type", "compression (P/P_cr) is defined for a clamped-free "
+                         "column: supports.start = 'clamped', supports.end = 'free'")
+    if load["type"] == "compression" and g["type"] == "straight":
+        from fenics_fiber.verification.elastica import column_critical_load
+        mat = s["material"]
+        try:
+            column_critical_load(g["length"], mat["EA"], mat["GA"], mat["EI"])
+        except ValueError as err:
+            raise SceneError("load.type", f"compression takes P = load.ratio x P_cr, but {err}"
+                             ) from None
     if g["type"] == "straight" and sup["start"] == "free" and sup["end"] == "free":
         raise SceneError("supports", "a straight beam free at both ends has no support")
+    if g["type"] == "straight" and {sup["start"], sup["end"]} == {"pinned", "free"}:
+        raise SceneError("supports", "a straight beam pinned at one end and free at the other "
+                         "is a mechanism (it turns about the pin): clamp one end, or support "
+                         "both")
 
 
 def inclusion_models(inc: dict) -> list[tuple[str, float]]:
@@ -602,6 +625,10 @@ def _check_link_mechanisms(s: dict) -> None:
         key = f"mechanisms.{name}.enabled"
         if s["geometry"]["type"] != "network":
             raise SceneError(key, "needs geometry.type = 'network'")
+    if (formation["enabled"] or rupture["enabled"]) and s["model"]["degree"] != 2:
+        raise SceneError("model.degree", "cross-links and joints (mechanisms.formation, "
+                         "mechanisms.rupture) are built on the 3-node cells of the P2 beam: "
+                         "they need model.degree = 2", s["model"]["degree"])
     if rupture["enabled"] and not formation["enabled"] and rupture["applies_to"] == "formed":
         raise SceneError("mechanisms.rupture.enabled", "with applies_to = 'formed' it breaks "
                          "formed cross-links only, so it needs mechanisms.formation.enabled = "

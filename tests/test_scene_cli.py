@@ -101,3 +101,13 @@ def test_fingerprint_ignores_defaults_levels_and_the_study_table():
         != fingerprint(base)
     assert fingerprint(scene.load(SCENES / "paper.toml", ["network.seed=2"])) \
         != fingerprint(base)
+
+
+@pytest.mark.parametrize("mechanism", [["mechanisms.formation.enabled=true"],
+                                       ["mechanisms.rupture.enabled=true",
+                                        "mechanisms.rupture.applies_to='all'"]])
+@pytest.mark.parametrize("degree", [1, 3])
+def test_links_and_joints_need_the_p2_cells(mechanism, degree):
+    # found by the fuzzing: the contact search and the welds take 3 nodes per cell
+    with pytest.raises(scene.SceneError, match="model.degree.*need model.degree = 2"):
+        scene.load(SCENES / "paper.toml", [*mechanism, f"model.degree={degree}"])

@@ -47,6 +47,9 @@ def _parse(doc, bad) -> Network:
     for key in ("nodes", "segments", "domain_size"):
         if key not in doc:
             raise bad(f"has no '{key}'")
+    for key in ("report", "scene", "inclusion"):
+        if doc.get(key) is not None and not isinstance(doc[key], dict):
+            raise bad(f"'{key}' must be a JSON object")
     nodes = _table(doc["nodes"], float, "nodes", bad)
     segments = _table(doc["segments"], int, "segments", bad)
     attachment = doc.get("attachment", [])
@@ -79,7 +82,7 @@ def _parse(doc, bad) -> Network:
         raise bad(f"inclusion must have a finite centre [x, y] and radius > 0 (got {inc!r})")
     return Network(nodes, segments.astype(np.int64), attachment=attachment.astype(np.int64),
                    domain_size=float(size), center=center, radius=radius,
-                   report=doc.get("report", {}), centers=_centers(inc, center, bad),
+                   report=doc.get("report") or {}, centers=_centers(inc, center, bad),
                    radii=_radii(inc, radius, bad))
 
 

@@ -14,6 +14,7 @@ eigenvalue) and the unstable state is left along the critical eigenvector (branc
 """
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass
 
@@ -269,8 +270,9 @@ class Continuation:
             self.problem.J(self.x, self.newton.A)
             neg = self.tangent.factor(self.newton.A)
             correction = self.tangent.correction(b)
-            vals, _ = self.tangent.lowest(1)
-            min_eig = float(vals[0]) if vals.size else None
+            if math.isfinite(correction):    # else the factors are not finite: no eigenpair
+                vals, _ = self.tangent.lowest(1)
+                min_eig = float(vals[0]) if vals.size else None
         # the residual alone certifies nothing when the tangent is nearly singular. The
         # certificate is the Newton correction |K^-1 r| (the estimated distance to the
         # equilibrium); residual/|lambda_min| is its worst case, reported beside it

@@ -116,16 +116,20 @@ class TangentFactor:
         lo, hi = v0.getOwnershipRange()
         v0.array[:] = _hashed(np.arange(lo, hi))      # a fixed function of the global index
         eps.setInitialSpace([v0])
-        eps.solve()
-        found = eps.getConverged()
         pairs = []
-        for i in range(found):
-            v = A.createVecRight()
-            lam = eps.getEigenpair(i, v).real
-            pairs.append((lam, self._normalised(v.array.copy())))
-            v.destroy()
-        eps.destroy()
-        v0.destroy()
+        try:
+            eps.solve()
+            for i in range(eps.getConverged()):
+                v = A.createVecRight()
+                lam = eps.getEigenpair(i, v).real
+                if np.isfinite(lam):
+                    pairs.append((lam, self._normalised(v.array.copy())))
+                v.destroy()
+        except PETSc.Error:       # a tangent the solve cannot handle (singular, not finite):
+            pairs = []            # no eigenpair, so no state of it is certified stable
+        finally:
+            eps.destroy()
+            v0.destroy()
         pairs.sort(key=lambda p: p[0])
         pairs = pairs[:k]
         vals = np.array([p[0] for p in pairs])

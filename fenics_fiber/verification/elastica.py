@@ -80,12 +80,18 @@ def column_critical_load(L=1.0, EA=1.0, GA=0.5, EI=1e-4):
 
     Second variation about the straight state (axial strain -P/EA) gives
     P (1 - P/EA) + P^2/GA = pi^2 EI / (4 L^2); the Euler load P_E is its slender limit.
+    ValueError where no load is critical: with GA > EA the left side has a largest value,
+    1 / (4 (1/EA - 1/GA)), below P_E when 1 + 4 (1/GA - 1/EA) P_E < 0.
     """
     PE = math.pi**2 * EI / (4 * L**2)
     c = 1.0 / GA - 1.0 / EA
     if abs(c) < 1e-300:
         return PE
-    return (-1.0 + math.sqrt(1.0 + 4.0 * c * PE)) / (2.0 * c)
+    disc = 1.0 + 4.0 * c * PE
+    if disc < 0:
+        raise ValueError(f"this column has no critical load (1 + 4 (1/GA - 1/EA) P_E = "
+                         f"{disc:.3g} < 0: GA > EA and EI/L^2 too large)")
+    return (-1.0 + math.sqrt(disc)) / (2.0 * c)
 
 
 def column_tip(ratio, L=1.0, EA=1.0, GA=0.5, EI=1e-4):
