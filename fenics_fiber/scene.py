@@ -469,7 +469,7 @@ def _flatten(raw: dict) -> dict:
 
 
 def _check_consistency(s: dict) -> None:
-    g, load, sup = s["geometry"], s["load"], s["supports"]
+    g, load = s["geometry"], s["load"]
     if s["solver"]["min_step"] > s["solver"]["max_step"]:
         raise SceneError("solver.min_step", "must not exceed solver.max_step")
     dyn = s["dynamics"]

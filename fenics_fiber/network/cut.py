@@ -172,10 +172,11 @@ def _cut_crossing(nodes, crossing, inside, r, c, R, min_segment):
     cut_points = []                                 # (angle, node index)
     snapped = 0
     for o, i in zip(out_end, in_end):
-        if r[o] - R < min_segment:                  # outside end hugs the circle: snap it
-            X[o] = c + (X[o] - c) * (R / r[o])
-            attach.add(int(o))
-            snapped += 1
+        if r[o] - R < min_segment:                  # outside end hugs the circle: snap it,
+            if int(o) not in attach:                 # once, however many of its segments
+                X[o] = c + (X[o] - c) * (R / r[o])   # enter the disk
+                attach.add(int(o))
+                snapped += 1
             continue
         # intersection of the chord with the circle (the one between in_end and out_end)
         a, b = X[i] - c, X[o] - c

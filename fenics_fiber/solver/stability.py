@@ -96,6 +96,8 @@ class TangentFactor:
             raise RuntimeError("lowest() needs factor() first")
         n = A.getSize()[0] - self.comm.allreduce(len(self.constrained))
         nev = min(self.negative + k, n)
+        if nev <= 0:                         # every dof constrained: no eigenpair to find
+            return np.zeros(0), np.zeros((A.getLocalSize()[0], 0))
         eps = SLEPc.EPS().create(self.comm)
         eps.setOperators(A)
         eps.setProblemType(SLEPc.EPS.ProblemType.HEP)

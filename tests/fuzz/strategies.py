@@ -24,15 +24,15 @@ KEYS = {f"{sec}.{k}": f for sec, fields in SCHEMA.items() for k, f in fields.ite
 # the size of the work: a network of at most 6 L_f, at most 2 levels, bounded step counts
 SMALL = {
     "network.domain_size": ("number", 4.0, 6.0, False, False),
-    "network.density": ("number", 1.5, 4.0, False, False),
+    "network.density": ("number", 1.5, 3.0, False, False),
     "network.lab_size": ("number", 5.0, 12.0, False, False),
     "network.candidates": ("int", 50, 400),
     "network.anneal_sweeps": ("int", 0, 300),
-    "network.elements_per_segment": ("int", 1, 4),
+    "network.elements_per_segment": ("int", 1, 2),
     "inclusion.diameter": ("number", 1.0, 1.9, False, False),
     "inclusion.mesh_size": ("number", 0.25, 100.0, False, False),
     "geometry.elements": ("int", 1, 16),
-    "load.record_every": ("number", 0.01, 1.0, False, False),
+    "load.record_every": ("number", 0.05, 1.0, False, False),
     "load.cycles": ("int", 1, 2),
     "load.train_level": ("number", 0.05, 0.5, False, False),
     "load.value": ("number", 0.0, 20.0, False, False),

@@ -23,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 from conftest import ROOT, SCENES
-from hypothesis import HealthCheck, given, reject, settings
+from hypothesis import HealthCheck, Phase, given, reject, settings
 from hypothesis import strategies as st
 from strategies import KEYS, invalid_value, small_scene, toml, valid_value
 
@@ -36,7 +36,8 @@ N_VALID = int(os.environ.get("FENICS_FIBER_FUZZ_VALID", 60))
 N_INVALID = int(os.environ.get("FENICS_FIBER_FUZZ_INVALID", 500))
 N_FILES = int(os.environ.get("FENICS_FIBER_FUZZ_FILES", 60))
 PROFILE = settings(derandomize=not CAMPAIGN, deadline=None, database=None, print_blob=True,
-                   suppress_health_check=list(HealthCheck))
+                   suppress_health_check=list(HealthCheck),
+                   phases=[Phase.explicit, Phase.generate])   # a failure is printed unshrunk
 LAB = ROOT / "tests" / "data" / "lab-networks"
 REFERENCE = ROOT / "meshes" / "reference-8Lf.geom.json"
 

@@ -39,6 +39,15 @@ def test_outside_end_near_circle_is_snapped_not_stubbed():
     assert out.lengths().min() >= 0.05
 
 
+def test_an_end_near_the_circle_with_several_segments_inside_is_snapped_once():
+    # found by the fuzzing: node 2 is the outside end of two segments into the disk; it was
+    # scaled once per segment, ending inside the circle (0.95 / 1.05 of the radius)
+    n = net([[0.3, 0.2], [0.3, -0.2], [1.05, 0], [3, 0]], [[0, 2], [1, 2], [2, 3]])
+    out = cut_inclusion(n, 2.0, 0.1)
+    assert out.report["snapped_attachment_nodes"] == 1 and len(out.attachment) == 1
+    assert np.hypot(*out.nodes[out.attachment[0]]) == pytest.approx(1.0, abs=1e-15)
+
+
 def test_cut_points_closer_than_min_segment_merge():
     n = net([[0, 0], [3, 0.0], [3, 0.05]], [[0, 1], [0, 2]])
     out = cut_inclusion(n, 2.0, 0.05)
