@@ -11,6 +11,7 @@ import os
 import signal
 import sys
 import time
+import warnings
 from contextlib import ExitStack, contextmanager
 from pathlib import Path
 
@@ -285,7 +286,9 @@ def _quiet():
 def main(argv: list[str] | None = None) -> int:
     """The command line; every input or file error is one line on stderr and exit 2."""
     args = _parser().parse_args(argv)
-    return report_errors(lambda: _command(args))
+    with warnings.catch_warnings():     # numpy's divide/invalid notes on degenerate input:
+        warnings.simplefilter("ignore", RuntimeWarning)   # what comes of it is reported
+        return report_errors(lambda: _command(args))
 
 
 def _command(args) -> int:

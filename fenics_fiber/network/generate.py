@@ -221,6 +221,9 @@ def generate(p: dict) -> Network:
             raise NetworkError("network.density", f"{target:g} nodes per L_f^2 is too sparse "
                                f"for mean segment length L_f ({err.reason})") from None
         realised = len(net.nodes) / net.domain_size**2
+        if realised == 0:
+            raise NetworkError("network.density", f"{target:g} nodes per L_f^2 leave no node "
+                               "in the domain with these generator settings")
         if best is None or abs(realised - target) < abs(best[1] - target):
             best = (net, realised)
         if abs(realised / target - 1) <= 0.03:

@@ -15,6 +15,8 @@ mistaken for the lowest mode; their eigenvalues are positive, so the inertia is 
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import scipy.sparse
 from mpi4py import MPI
@@ -96,8 +98,9 @@ class TangentFactor:
             raise RuntimeError("lowest() needs factor() first")
         n = A.getSize()[0] - self.comm.allreduce(len(self.constrained))
         nev = min(self.negative + k, n)
-        if nev <= 0:                         # every dof constrained: no eigenpair to find
-            return np.zeros(0), np.zeros((A.getLocalSize()[0], 0))
+        none = np.zeros(0), np.zeros((A.getLocalSize()[0], 0))
+        if nev <= 0 or not self._usable():   # every dof constrained, or factors that are not
+            return none                      # finite (a diverged iterate): no eigenpair
         eps = SLEPc.EPS().create(self.comm)
         eps.setOperators(A)
         eps.setProblemType(SLEPc.EPS.ProblemType.HEP)
@@ -138,6 +141,23 @@ class TangentFactor:
         vecs = np.column_stack([p[1] for p in pairs]) if pairs else \
             np.zeros((A.getLocalSize()[0], 0))
         return vals, vecs
+
+    def _usable(self) -> bool:
+        """Whether K and its factors are finite: K's norm and one solve with them."""
+        if not math.isfinite(self.A.norm()):
+            return False
+        probe = self.A.createVecRight()
+        lo, hi = probe.getOwnershipRange()
+        probe.array[:] = _hashed(np.arange(lo, hi))
+        out = probe.duplicate()
+        try:
+            self.ksp.solve(probe, out)
+            ok = math.isfinite(out.norm())
+        except PETSc.Error:
+            ok = False
+        probe.destroy()
+        out.destroy()
+        return ok
 
     def _normalised(self, v: np.ndarray) -> np.ndarray:
         """v with zero constrained entries, unit 2-norm, positive largest entry (ties: the

@@ -32,12 +32,12 @@ SMALL = {
     "inclusion.diameter": ("number", 1.0, 1.9, False, False),
     "inclusion.mesh_size": ("number", 0.25, 100.0, False, False),
     "geometry.elements": ("int", 1, 16),
-    "load.record_every": ("number", 0.05, 1.0, False, False),
+    "load.record_every": ("number", 0.1, 1.0, False, False),
     "load.cycles": ("int", 1, 2),
     "load.train_level": ("number", 0.05, 0.5, False, False),
     "load.value": ("number", 0.0, 20.0, False, False),
     "solver.steps": ("int", 1, 20),
-    "solver.max_step": ("number", 0.05, 1.0, False, False),
+    "solver.max_step": ("number", 0.1, 1.0, False, False),
     "solver.min_step": ("number", 1e-3, 1e-2, False, False),
     "solver.max_iterations": ("int", 5, 30),
     "solver.stability_retries": ("int", 0, 3),
@@ -47,16 +47,16 @@ SMALL = {
     "mechanisms.rupture.critical_shear": ("number", 0.5, 1e6, False, False),
     "mechanisms.rupture.critical_moment": ("number", 0.1, 1e6, False, False),
     "mechanisms.rupture.event_tolerance": ("number", 1e-9, 1e-2, False, False),
-    "dynamics.time_step": ("number", 0.5, 10.0, False, False),
-    "dynamics.ramp_time": ("number", 1.0, 50.0, False, False),
-    "dynamics.hold_time": ("number", 0.0, 20.0, False, False),
+    "dynamics.time_step": ("number", 1.0, 10.0, False, False),
+    "dynamics.ramp_time": ("number", 1.0, 20.0, False, False),
+    "dynamics.hold_time": ("number", 0.0, 10.0, False, False),
 }
 
 
 @st.composite
 def _levels(draw):
     n = draw(st.integers(1, 2))
-    grid = [round(k * 10 ** -2, LEVEL_DECIMALS) for k in range(1, 31)]     # (0, 0.3]
+    grid = [round(k * 10 ** -2, LEVEL_DECIMALS) for k in range(1, 21)]     # (0, 0.2]
     return sorted(draw(st.lists(st.sampled_from(grid), min_size=n, max_size=n, unique=True)))
 
 

@@ -38,6 +38,8 @@ N_FILES = int(os.environ.get("FENICS_FIBER_FUZZ_FILES", 60))
 PROFILE = settings(derandomize=not CAMPAIGN, deadline=None, database=None, print_blob=True,
                    suppress_health_check=list(HealthCheck),
                    phases=[Phase.explicit, Phase.generate])   # a failure is printed unshrunk
+GENERATOR_REFUSALS = ("fenics-fiber: error: scene key 'network.density'",   # sparse, empty
+                      "fenics-fiber: error: scene key 'inclusion.diameter'")  # not attached
 LAB = ROOT / "tests" / "data" / "lab-networks"
 REFERENCE = ROOT / "meshes" / "reference-8Lf.geom.json"
 
@@ -107,11 +109,13 @@ def test_valid_small_scenes_solve_or_stop_with_their_states():
             reject()
         with tempfile.TemporaryDirectory() as d:
             rc, err = command("run", base, *sum((["--set", s] for s in sets), []), "--out", d)
-            assert rc in (0, 3) or (rc == 2 and len(err) == 1 and "network" in err[0]), err
             assert not any("Traceback" in line or "internal error" in line for line in err)
+            if rc == 2:             # the generator could not make this network: said so
+                assert len(err) == 1 and err[0].startswith(GENERATOR_REFUSALS), err
+                tally["network the generator refused"] += 1
+                reject()
+            assert rc in (0, 3), err
             tally[f"{kind} exit {rc}"] += 1
-            if rc == 2:                 # the generator could not make this network: said so
-                return
             from fenics_fiber.io.files import read_json
             doc = read_json(Path(d) / "results.json")
             check_certificates(doc)
@@ -120,9 +124,8 @@ def test_valid_small_scenes_solve_or_stop_with_their_states():
             tally["flagged states"] += sum(not s["certified"] or s["stable"] is False
                                            for s in doc["states"])
     one()
-    solved = sum(v for k, v in tally.items() if " exit " in k and not k.endswith("exit 2"))
     report("valid", dict(tally))
-    assert solved >= 0.9 * N_VALID, dict(tally)
+    assert sum(v for k, v in tally.items() if " exit " in k) >= N_VALID, dict(tally)
 
 
 UNKNOWN = st.one_of(
