@@ -122,10 +122,11 @@ SCHEMA: dict[str, dict[str, Field]] = {
     "geometry": {
         "type": _choice("what is simulated: a single beam layout or a fiber network", "straight",
                         ("straight", "toggle", "network")),
-        "length": _positive("straight: beam length L", 1.0),
+        "length": _num("straight: beam length L (1e-3 to 1e6: tolerances are absolute, in "
+                       "length units)", 1.0, 1e-3, 1e6),
         "angle": _num("straight: beam direction, degrees from +x", 0.0, -360.0, 360.0),
-        "half_span": _positive("toggle: half span b of the two-member frame", 1.0),
-        "rise": _positive("toggle: apex height h above the supports", 0.1),
+        "half_span": _num("toggle: half span b of the two-member frame", 1.0, 1e-3, 1e6),
+        "rise": _num("toggle: apex height h above the supports", 0.1, 1e-3, 1e6),
         "elements": _int("elements per member (P2, 2-point Gauss)", 8, 1, 100000),
     },
     "network": {
@@ -211,8 +212,8 @@ SCHEMA: dict[str, dict[str, Field]] = {
                                      "thickness, plane stress)", 1e8, 1e16),
         "poisson": _num("compliant: disk Poisson ratio", 0.3, -1.0, 0.5, open_lo=True,
                         open_hi=True),
-        "mesh_size": _num("compliant: triangle size in the disk, L_f (0: radius / 4)", 0.0,
-                          0.0, 100.0),
+        "mesh_size": _num("compliant: triangle size in the disk, L_f (0: radius / 4; else at "
+                          "least radius / 100)", 0.0, 0.0, 100.0),
     },
     "material": {
         "EA": _num("axial stiffness", 1.0, 1e-9, 1e9),
@@ -487,6 +488,10 @@ def _check_consistency(s: dict) -> None:
         if inc["diameter"] >= 0.5 * net["domain_size"]:
             raise SceneError("inclusion.diameter", f"must be smaller than half the domain "
                              f"(network.domain_size = {net['domain_size']:g})", inc["diameter"])
+        if 0 < inc["mesh_size"] < min(inc["diameters"] or [inc["diameter"]]) / 200:
+            raise SceneError("inclusion.mesh_size", "must be 0 (radius / 4) or at least "
+                             "radius / 100 (a finer disk mesh costs more than the network)",
+                             inc["mesh_size"])
         if inc["diameter"] <= 2 * net["min_segment"]:
             raise SceneError("inclusion.diameter", "must exceed twice network.min_segment",
                              inc["diameter"])
