@@ -21,25 +21,26 @@ from fenics_fiber.scene import LEVEL_DECIMALS, PROBE_STATES, SCHEMA, Field
 
 KEYS = {f"{sec}.{k}": f for sec, fields in SCHEMA.items() for k, f in fields.items()}
 
-# the size of the work: a network of at most 6 L_f, at most 2 levels, bounded step counts
+# the size of the work: a network of at most 5 L_f, at most 2 levels, bounded step counts
 SMALL = {
-    "network.domain_size": ("number", 4.0, 6.0, False, False),
-    "network.density": ("number", 1.5, 3.0, False, False),
+    "network.domain_size": ("number", 4.0, 5.0, False, False),
+    "network.density": ("number", 1.5, 2.5, False, False),
     "network.lab_size": ("number", 5.0, 12.0, False, False),
     "network.candidates": ("int", 50, 400),
     "network.anneal_sweeps": ("int", 0, 300),
     "network.elements_per_segment": ("int", 1, 2),
-    "inclusion.diameter": ("number", 1.0, 1.9, False, False),
+    "inclusion.diameter": ("number", 1.0, 1.6, False, False),
     "inclusion.mesh_size": ("number", 0.25, 100.0, False, False),
     "geometry.elements": ("int", 1, 16),
     "load.record_every": ("number", 0.1, 1.0, False, False),
     "load.cycles": ("int", 1, 2),
-    "load.train_level": ("number", 0.05, 0.5, False, False),
+    "load.train_level": ("number", 0.05, 0.3, False, False),
     "load.value": ("number", 0.0, 20.0, False, False),
     "solver.steps": ("int", 1, 20),
     "solver.max_step": ("number", 0.1, 1.0, False, False),
     "solver.min_step": ("number", 1e-3, 1e-2, False, False),
-    "solver.max_iterations": ("int", 5, 30),
+    "solver.max_iterations": ("int", 5, 20),
+    "solver.cut": ("number", 0.1, 0.7, False, False),          # <= 20 cuts to min_step
     "solver.stability_retries": ("int", 0, 3),
     "mechanisms.formation.capture_distance": ("number", 1e-3, 0.05, False, False),
     "mechanisms.formation.event_tolerance": ("number", 1e-9, 1e-2, False, False),

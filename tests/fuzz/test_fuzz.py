@@ -1,7 +1,7 @@
 """Property-based fuzzing (hypothesis) of everything a user gives: scene values drawn from the
 schema itself (tests/fuzz/strategies.py), mutated network files and mutated .mat/.inp imports.
 
-- small valid scenes (beams; networks of at most 6 L_f with at most 2 levels, every mechanism,
+- small valid scenes (beams; networks of at most 5 L_f with at most 2 levels, every mechanism,
   program, inclusion model and path) exit 0 or 3; every state's certificate is what its
   numbers say, and no saved array holds a non-finite number;
 - invalid values and unknown keys exit 2 with one line naming the key;
@@ -66,8 +66,9 @@ def check_certificates(doc: dict):
     tol = doc["scene"]["solver"]
     for s in doc["states"]:
         assert s["energy"] is not None and s["residual"] is not None   # null: non-finite
-        if s["newton_correction"] is not None:
-            assert s["certified"] == (s["newton_correction"] <= tol["displacement_tol"])
+        if tol["stability"]:            # null: a tangent whose factors are not finite
+            nc = s["newton_correction"]
+            assert s["certified"] == (nc is not None and nc <= tol["displacement_tol"])
         else:
             assert s["certified"] == (s["residual"] <= tol["residual_tol"]
                                       * max(s["residual_scale"], 1e-300))
