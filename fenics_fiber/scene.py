@@ -159,8 +159,9 @@ SCHEMA: dict[str, dict[str, Field]] = {
         "straighten": _num("fraction of the way each node moves toward its straightest line",
                            0.5, 0.0, 1.0),
         "crop": _num("fraction cropped from each side of the generated square", 0.15, 0.0, 0.4),
-        "min_segment": _num("shortest segment, L_f; shorter ones are contracted", 0.05,
-                            0.0, 0.5, open_lo=True, open_hi=True),
+        "min_segment": _num("shortest segment, L_f; shorter ones are contracted (at least "
+                            "1e-4: the mesher merges points closer than its tolerance)", 0.05,
+                            1e-4, 0.5, open_hi=True),
         "elements_per_segment": _int("beam elements per segment (3-node each)", 2, 1, 64),
         "boundary": _choice("outer boundary: free (the paper) or clamped (u = 0, theta = 0 at "
                             "nodes within 0.5 L_f of the domain edge, the lab's older inputs)",

@@ -41,7 +41,7 @@ from fenics_fiber.model.link_events import LINK_MEASURES, LinkEvents
 from fenics_fiber.model.plasticity import BENDING_MEASURES, PLASTIC_MEASURES
 from fenics_fiber.network.cut import network_label, scene_network
 from fenics_fiber.network.files import save_network
-from fenics_fiber.network.graph import nearest_circle
+from fenics_fiber.network.graph import NetworkError, nearest_circle
 from fenics_fiber.network.mesh import ATTACHMENT_TAG, mesh_network
 from fenics_fiber.network.statistics import statistics as network_statistics
 from fenics_fiber.scene import LEVEL_DECIMALS, inclusion_models, run_identity
@@ -223,6 +223,12 @@ class NetworkModel:
                 hit = np.hypot(*(X[ends[:, v]] - at).T) < tol
                 out[seg[hit], e] = ends[hit, v]
                 far[seg[hit], e] = ends[hit, 1 - v]
+        if (out < 0).any():
+            bad = int(np.flatnonzero((out < 0).any(axis=1))[0])
+            raise NetworkError("network", f"segment {bad} has no mesh cell at an end node: "
+                               "segments that overlap along one line (the lab generator's "
+                               "fixed edge nodes with network.crop near 0) or ends the mesher "
+                               "merged")
         return out, far
 
     def drive(self, moving, held=None):

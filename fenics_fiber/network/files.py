@@ -11,6 +11,7 @@ from fenics_fiber.io.inputs import read_input
 from fenics_fiber.network.graph import Network, NetworkError
 
 NETWORK_FORMAT = "fenics_fiber.network/1"
+MESH_RESOLUTION = 1e-6    # shortest segment / domain_size that meshes (gmsh merges points)
 
 
 def save_network(net, path: Path, scene: dict | None = None):
@@ -126,6 +127,12 @@ def _check_geometry(nodes: np.ndarray, segments: np.ndarray, size: float, bad):
         raise bad(f"{int((counts[twice] - 1).sum())} duplicated node(s) (two nodes at one "
                   f"point), first nodes[{same[0]}] = nodes[{same[1]}] = {where.tolist()}")
     if len(segments):
+        lengths = np.hypot(*(nodes[segments[:, 1]] - nodes[segments[:, 0]]).T)
+        tiny = np.flatnonzero(lengths < MESH_RESOLUTION * size)
+        if len(tiny):
+            raise bad(f"{len(tiny)} segment(s) shorter than {MESH_RESOLUTION:g} of the domain "
+                      f"(the mesher would merge their ends), first segments[{tiny[0]}] "
+                      f"= {segments[tiny[0]].tolist()}, {lengths[tiny[0]]:.3g} L_f")
         pairs = np.sort(segments, axis=1)
         _, first, counts = np.unique(pairs, axis=0, return_index=True, return_counts=True)
         if (counts > 1).any():
