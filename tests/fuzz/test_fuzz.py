@@ -38,7 +38,7 @@ N_FILES = int(os.environ.get("FENICS_FIBER_FUZZ_FILES", 60))
 PROFILE = settings(derandomize=not CAMPAIGN, deadline=None, database=None, print_blob=True,
                    suppress_health_check=list(HealthCheck),
                    phases=[Phase.explicit, Phase.generate])   # a failure is printed unshrunk
-GENERATOR_REFUSALS = ("fenics-fiber: error: scene key 'network.",    # what cannot be made
+GENERATOR_REFUSALS = ("fenics-fiber: error: scene key 'network",     # what cannot be made
                       "fenics-fiber: error: scene key 'inclusion.")   # or attached
 LAB = ROOT / "tests" / "data" / "lab-networks"
 REFERENCE = ROOT / "meshes" / "reference-8Lf.geom.json"
