@@ -334,22 +334,25 @@ def report_errors(action, prog: str = "fenics-fiber") -> int:
         return _error(prog, "out of memory (the run is larger than this machine; see README, "
                       "known limits)")
     except Terminated:
-        _say(f"{prog}: terminated (SIGTERM); rerun the same command to resume")
-        return 143
+        return _stopped(f"{prog}: terminated (SIGTERM); rerun the same command to resume", 143)
     except KeyboardInterrupt:
-        _say(f"{prog}: interrupted; rerun the same command to resume")
-        return 130
+        return _stopped(f"{prog}: interrupted; rerun the same command to resume", 130)
     except Exception as err:               # noqa: BLE001 - a bug: no traceback on the screen
         return _internal_error(prog, err)
     finally:
         signal.signal(signal.SIGTERM, previous)
 
 
-def _say(line: str):
-    """line on stderr, from MPI rank 0 only when MPI is running (one line for a study)."""
+def _stopped(line: str, code: int) -> int:
+    """A signal's one line and exit status. Under MPI with other ranks, this rank aborts the
+    job: a rank blocked in a collective (waiting for this one) cannot run Python's signal
+    handler, and a rank that finalised while it waits would wait for ever."""
+    print(line, file=sys.stderr, flush=True)
     mpi = sys.modules.get("mpi4py.MPI")
-    if mpi is None or not mpi.Is_initialized() or mpi.COMM_WORLD.rank == 0:
-        print(line, file=sys.stderr, flush=True)
+    if mpi is not None and mpi.Is_initialized() and not mpi.Is_finalized() \
+            and mpi.COMM_WORLD.size > 1:
+        mpi.COMM_WORLD.Abort(code)
+    return code
 
 
 def _internal_error(prog: str, err: Exception) -> int:

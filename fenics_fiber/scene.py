@@ -204,13 +204,13 @@ SCHEMA: dict[str, dict[str, Field]] = {
                                   "stiffness ratio (empty: all inclusion.stiffness_ratio)",
                                   lambda v: len(v) <= 20 and all(
                                       isinstance(x, (int, float)) and not isinstance(x, bool)
-                                      and 0 < x <= 1e16 for x in v),
-                                  "a list of numbers in (0, 1e16], one per inclusion centre"),
+                                      and 1e-8 <= x <= 1e16 for x in v),
+                                  "a list of numbers in [1e-8, 1e16], one per inclusion centre"),
         "model": _choice("rigid: attachment nodes follow u = -eps_r (X - c), theta = 0; "
                          "compliant: elastic disk with a thermal eigenstrain, rigid cross-links",
                          "rigid", ("rigid", "compliant")),
-        "stiffness_ratio": _positive("compliant: disk Young's modulus x L_f^2 / fiber EA (unit "
-                                     "thickness, plane stress)", 1e8, 1e16),
+        "stiffness_ratio": _num("compliant: disk Young's modulus x L_f^2 / fiber EA (unit "
+                                "thickness, plane stress)", 1e8, 1e-8, 1e16),
         "poisson": _num("compliant: disk Poisson ratio", 0.3, -1.0, 0.5, open_lo=True,
                         open_hi=True),
         "mesh_size": _num("compliant: triangle size in the disk, L_f (0: radius / 4; else at "

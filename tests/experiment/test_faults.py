@@ -163,9 +163,9 @@ def test_several_kills_of_an_mpi_study_then_the_uninterrupted_numbers(tmp_path):
     proc = subprocess.Popen(study_args(out), cwd=ROOT, env=env, start_new_session=True,
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     assert kill_after_new_states(proc, out, 4, ranks_only=True), "the study ended first"
-    err = proc.stderr.read()         # SIGTERM: each rank ends with 143, rank 0 says so
+    err = proc.stderr.read()         # SIGTERM: a rank says so and aborts the job with 143
     assert proc.returncode == 143 and "Traceback" not in err
-    assert err.count("terminated (SIGTERM); rerun the same command to resume") == 1
+    assert 1 <= err.count("terminated (SIGTERM); rerun the same command to resume") <= 2
     kills = 0
     for grow in rng.integers(2, 12, size=3):
         proc = subprocess.Popen(study_args(out), cwd=ROOT, env=env, start_new_session=True,

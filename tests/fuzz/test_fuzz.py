@@ -60,6 +60,13 @@ def report(name: str, tally: dict):
             f.write(json.dumps({"test": name, **tally}) + "\n")
 
 
+def progress(name: str, tally: dict):
+    """A long campaign's tallies so far, to FENICS_FIBER_FUZZ_REPORT.progress (overwritten)."""
+    path = os.environ.get("FENICS_FIBER_FUZZ_REPORT")
+    if path:
+        Path(path + ".progress").write_text(json.dumps({"test": name, **tally}) + "\n")
+
+
 def check_certificates(doc: dict):
     """A state is certified exactly when its numbers meet the tolerances, stable when also
     no eigenvalue is negative, flagged when not stable."""
@@ -124,6 +131,7 @@ def test_valid_small_scenes_solve_or_stop_with_their_states():
             tally["states"] += len(doc["states"])
             tally["flagged states"] += sum(not s["certified"] or s["stable"] is False
                                            for s in doc["states"])
+            progress("valid", tally)
     one()
     report("valid", dict(tally))
     assert sum(v for k, v in tally.items() if " exit " in k) >= N_VALID, dict(tally)
