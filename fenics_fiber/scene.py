@@ -213,8 +213,8 @@ SCHEMA: dict[str, dict[str, Field]] = {
                                 "thickness, plane stress)", 1e8, 1e-8, 1e16),
         "poisson": _num("compliant: disk Poisson ratio", 0.3, -1.0, 0.5, open_lo=True,
                         open_hi=True),
-        "mesh_size": _num("compliant: triangle size in the disk, L_f (0: radius / 4; else at "
-                          "least radius / 100)", 0.0, 0.0, 100.0),
+        "mesh_size": _num("compliant: triangle size in the disk, L_f (0: radius / 4; else "
+                          "radius / 100 to radius / 2)", 0.0, 0.0, 100.0),
     },
     "material": {
         "EA": _num("axial stiffness", 1.0, 1e-9, 1e9),
@@ -489,10 +489,11 @@ def _check_consistency(s: dict) -> None:
         if inc["diameter"] >= 0.5 * net["domain_size"]:
             raise SceneError("inclusion.diameter", f"must be smaller than half the domain "
                              f"(network.domain_size = {net['domain_size']:g})", inc["diameter"])
-        if 0 < inc["mesh_size"] < min(inc["diameters"] or [inc["diameter"]]) / 200:
-            raise SceneError("inclusion.mesh_size", "must be 0 (radius / 4) or at least "
-                             "radius / 100 (a finer disk mesh costs more than the network)",
-                             inc["mesh_size"])
+        sizes = inc["diameters"] or [inc["diameter"]]
+        if 0 < inc["mesh_size"] < min(sizes) / 200 or inc["mesh_size"] > min(sizes) / 4:
+            raise SceneError("inclusion.mesh_size", "must be 0 (radius / 4) or between radius "
+                             "/ 100 (finer costs more than the network) and radius / 2 (the "
+                             "disk needs interior nodes)", inc["mesh_size"])
         if inc["diameter"] <= 2 * net["min_segment"]:
             raise SceneError("inclusion.diameter", "must exceed twice network.min_segment",
                              inc["diameter"])

@@ -30,7 +30,7 @@ SMALL = {
     "network.anneal_sweeps": ("int", 0, 300),
     "network.elements_per_segment": ("int", 1, 2),
     "inclusion.diameter": ("number", 1.0, 1.6, False, False),
-    "inclusion.mesh_size": ("number", 0.25, 100.0, False, False),
+    "inclusion.mesh_size": ("number", 0.0, 0.4, False, False),
     "geometry.elements": ("int", 1, 16),
     "load.record_every": ("number", 0.1, 1.0, False, False),
     "load.cycles": ("int", 1, 2),
