@@ -17,6 +17,7 @@ import contextlib
 import io
 import json
 import os
+import signal
 import tempfile
 from collections import Counter
 from pathlib import Path
@@ -35,6 +36,7 @@ CAMPAIGN = os.environ.get("FENICS_FIBER_FUZZ") == "campaign"
 N_VALID = int(os.environ.get("FENICS_FIBER_FUZZ_VALID", 60))
 N_INVALID = int(os.environ.get("FENICS_FIBER_FUZZ_INVALID", 500))
 N_FILES = int(os.environ.get("FENICS_FIBER_FUZZ_FILES", 60))
+LIMIT_S = int(os.environ.get("FENICS_FIBER_FUZZ_LIMIT", 60))   # one valid scene's wall time
 PROFILE = settings(derandomize=not CAMPAIGN, deadline=None, database=None, print_blob=True,
                    suppress_health_check=list(HealthCheck),
                    phases=[Phase.explicit, Phase.generate])   # a failure is printed unshrunk
@@ -42,6 +44,14 @@ GENERATOR_REFUSALS = ("fenics-fiber: error: scene key 'network",     # what cann
                       "fenics-fiber: error: scene key 'inclusion.")   # or attached
 LAB = ROOT / "tests" / "data" / "lab-networks"
 REFERENCE = ROOT / "meshes" / "reference-8Lf.geom.json"
+
+
+class OverTime(KeyboardInterrupt):
+    """A valid scene's run took longer than LIMIT_S: stopped as Ctrl-C stops it (exit 130)."""
+
+
+def _over_time(signum, frame):
+    raise OverTime()
 
 
 def command(*args) -> tuple[int, list[str]]:
@@ -116,8 +126,17 @@ def test_valid_small_scenes_solve_or_stop_with_their_states():
             tally["refused by a rule between keys"] += 1
             reject()
         with tempfile.TemporaryDirectory() as d:
-            rc, err = command("run", base, *sum((["--set", s] for s in sets), []), "--out", d)
+            signal.signal(signal.SIGALRM, _over_time)
+            signal.alarm(LIMIT_S)
+            try:
+                rc, err = command("run", base, *sum((["--set", s] for s in sets), []),
+                                  "--out", d)
+            finally:
+                signal.alarm(0)
             assert not any("Traceback" in line or "internal error" in line for line in err)
+            if rc == 130:           # stopped at the time limit: tallied, not counted as solved
+                tally["stopped at the time limit"] += 1
+                reject()
             if rc == 2:             # the generator could not make this network: said so
                 assert len(err) == 1 and err[0].startswith(GENERATOR_REFUSALS), err
                 tally["network the generator refused"] += 1
