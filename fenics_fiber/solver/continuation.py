@@ -14,7 +14,6 @@ eigenvalue) and the unstable state is left along the critical eigenvector (branc
 """
 from __future__ import annotations
 
-import math
 import time
 from dataclasses import dataclass
 
@@ -270,9 +269,8 @@ class Continuation:
             self.problem.J(self.x, self.newton.A)
             neg = self.tangent.factor(self.newton.A)
             correction = self.tangent.correction(b)
-            if math.isfinite(correction):    # else the factors are not finite: no eigenpair
-                vals, _ = self.tangent.lowest(1)
-                min_eig = float(vals[0]) if vals.size else None
+            vals, _ = self.tangent.lowest(1)         # none where the factors are not finite
+            min_eig = float(vals[0]) if vals.size else None
         # the residual alone certifies nothing when the tangent is nearly singular. The
         # certificate is the Newton correction |K^-1 r| (the estimated distance to the
         # equilibrium); residual/|lambda_min| is its worst case, reported beside it

@@ -98,9 +98,12 @@ class TangentFactor:
             raise RuntimeError("lowest() needs factor() first")
         n = A.getSize()[0] - self.comm.allreduce(len(self.constrained))
         nev = min(self.negative + k, n)
-        none = np.zeros(0), np.zeros((A.getLocalSize()[0], 0))
-        if nev <= 0 or not self._usable():   # every dof constrained, or factors that are not
-            return none                      # finite (a diverged iterate): no eigenpair
+        v0 = A.createVecRight()
+        lo, hi = v0.getOwnershipRange()
+        v0.array[:] = _hashed(np.arange(lo, hi))      # a fixed function of the global index
+        if nev <= 0 or not self._usable(v0):  # every dof constrained, or factors that are not
+            v0.destroy()                      # finite (a diverged iterate): no eigenpair
+            return np.zeros(0), np.zeros((A.getLocalSize()[0], 0))
         eps = SLEPc.EPS().create(self.comm)
         eps.setOperators(A)
         eps.setProblemType(SLEPc.EPS.ProblemType.HEP)
@@ -117,9 +120,6 @@ class TangentFactor:
         inner.setType("preonly")
         inner.getPC().setType("python")
         inner.getPC().setPythonContext(_FactorSolve(self.ksp))
-        v0 = A.createVecRight()
-        lo, hi = v0.getOwnershipRange()
-        v0.array[:] = _hashed(np.arange(lo, hi))      # a fixed function of the global index
         eps.setInitialSpace([v0])
         pairs = []
         try:
@@ -142,20 +142,16 @@ class TangentFactor:
             np.zeros((A.getLocalSize()[0], 0))
         return vals, vecs
 
-    def _usable(self) -> bool:
-        """Whether K and its factors are finite: K's norm and one solve with them."""
+    def _usable(self, probe: PETSc.Vec) -> bool:
+        """Whether K and its factors are finite: K's norm and one solve of `probe`."""
         if not math.isfinite(self.A.norm()):
             return False
-        probe = self.A.createVecRight()
-        lo, hi = probe.getOwnershipRange()
-        probe.array[:] = _hashed(np.arange(lo, hi))
         out = probe.duplicate()
         try:
             self.ksp.solve(probe, out)
             ok = math.isfinite(out.norm())
         except PETSc.Error:
             ok = False
-        probe.destroy()
         out.destroy()
         return ok
 
