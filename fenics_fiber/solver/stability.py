@@ -15,7 +15,10 @@ mistaken for the lowest mode; their eigenvalues are positive, so the inertia is 
 """
 from __future__ import annotations
 
+import contextlib
 import math
+import signal
+import threading
 
 import numpy as np
 import scipy.sparse
@@ -121,20 +124,26 @@ class TangentFactor:
         inner.getPC().setType("python")
         inner.getPC().setPythonContext(_FactorSolve(self.ksp))
         eps.setInitialSpace([v0])
-        pairs = []
         try:
-            eps.solve()
-            for i in range(eps.getConverged()):
-                v = A.createVecRight()
-                lam = eps.getEigenpair(i, v).real
-                if np.isfinite(lam):
-                    pairs.append((lam, self._normalised(v.array.copy())))
-                v.destroy()
-        except PETSc.Error:       # a tangent the solve cannot handle (singular, not finite):
-            pairs = []            # no eigenpair, so no state of it is certified stable
+            with _signals_held():
+                eps.solve()
+        except PETSc.Error:
+            # a tangent the solve cannot handle (singular, not finite): no eigenpair, so no
+            # state of it is certified stable. An EPS whose solve stopped midway keeps SLEPc's
+            # work matrices checked out and refuses destroy() (error 58): it is dropped.
+            with contextlib.suppress(PETSc.Error):
+                eps.destroy()
+            return np.zeros(0), np.zeros((A.getLocalSize()[0], 0))
         finally:
-            eps.destroy()
             v0.destroy()
+        pairs = []
+        for i in range(eps.getConverged()):
+            v = A.createVecRight()
+            lam = eps.getEigenpair(i, v).real
+            if np.isfinite(lam):
+                pairs.append((lam, self._normalised(v.array.copy())))
+            v.destroy()
+        eps.destroy()
         pairs.sort(key=lambda p: p[0])
         pairs = pairs[:k]
         vals = np.array([p[0] for p in pairs])
@@ -179,6 +188,26 @@ class _FactorSolve:
     def apply(self, pc, x, y):
         """y = K^-1 x (petsc4py's python-preconditioner callback)."""
         self.ksp.solve(x, y)
+
+
+@contextlib.contextmanager
+def _signals_held(signums=(signal.SIGINT, signal.SIGTERM)):
+    """Hold Ctrl-C and SIGTERM while the block runs; a held signal is delivered to its own
+    handler when the block ends. An exception raised by a signal handler inside a petsc4py
+    callback would unwind SLEPc midway and leave the solver unusable (and petsc4py >= 3.20
+    turns it into a solver error). Python handles signals in the main thread only."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    held = []
+    previous = {s: signal.signal(s, lambda signum, frame: held.append(signum)) for s in signums}
+    try:
+        yield
+    finally:
+        for s, handler in previous.items():
+            signal.signal(s, handler)
+        if held:
+            signal.raise_signal(held[0])
 
 
 def _hashed(i: np.ndarray) -> np.ndarray:

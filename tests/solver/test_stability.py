@@ -2,6 +2,7 @@
 with Dirichlet rows in between; one factorisation per certificate; the same answers on 2 ranks."""
 import json
 import os
+import signal
 import subprocess
 import sys
 
@@ -13,7 +14,9 @@ from conftest import ENV_BEFORE_MPI, ROOT
 from mpi4py import MPI
 from petsc4py import PETSc
 
-from fenics_fiber.solver.stability import TangentFactor, to_scipy
+from fenics_fiber import cli
+from fenics_fiber.cli import Terminated
+from fenics_fiber.solver.stability import TangentFactor, _FactorSolve, to_scipy
 
 N_FREE, EVERY = 600, 97            # above the size where a dense solve would be chosen
 
@@ -123,3 +126,35 @@ def test_the_same_certificate_on_two_ranks(tmp_path):
         assert case["negative"] == negative
         assert case["lowest"] == pytest.approx(case["exact"], rel=1e-9)
         assert case["peak"] > 0
+
+
+@pytest.mark.parametrize("signum, interrupt", [(signal.SIGINT, KeyboardInterrupt),
+                                               (signal.SIGTERM, Terminated)])
+def test_a_signal_during_the_eigen_solve_is_delivered_after_it(monkeypatch, signum, interrupt):
+    """Ctrl-C or SIGTERM arriving while SLEPc runs our preconditioner callback is the
+    caller's interrupt once the solve is over: never a solve failure that leaves the state
+    uncertified, nor SLEPc's error from destroying a half-solved EPS."""
+    A, constrained, _ = chain(-1e-3)
+    tf = TangentFactor(MPI.COMM_SELF, constrained)
+    tf.factor(A)
+    calls = []
+    solve = _FactorSolve.apply
+
+    def signalled(self, pc, x, y):
+        calls.append(1)
+        if len(calls) == 3:
+            signal.raise_signal(signum)
+        solve(self, pc, x, y)
+
+    monkeypatch.setattr(_FactorSolve, "apply", signalled)
+    previous = signal.signal(signal.SIGTERM, cli._terminate)
+    try:
+        with pytest.raises(interrupt):
+            tf.lowest(1)
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+    assert len(calls) > 3                           # raised after the solve, not inside it
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    monkeypatch.setattr(_FactorSolve, "apply", solve)
+    vals, _ = tf.lowest(1)                          # the factorisation is still usable
+    assert vals[0] == pytest.approx(exact_eigenvalues(-1e-3)[0], rel=1e-9)
