@@ -12,13 +12,12 @@ import signal
 import sys
 import time
 import warnings
-from contextlib import ExitStack, contextmanager
 from pathlib import Path
 
-from fenics_fiber import __version__
-from fenics_fiber.errors import FiberError
+from fenics_fiber import api
+from fenics_fiber.version import __version__
+from fenics_fiber.errors import FenicsFiberError
 from fenics_fiber.io.files import DamagedFile
-from fenics_fiber.io.lock import OutputLock
 from fenics_fiber.io.study_files import StudyError
 from fenics_fiber.scene import SceneError
 
@@ -59,45 +58,14 @@ def _parser() -> argparse.ArgumentParser:
     return p
 
 
-class OutputError(FiberError, RuntimeError):
-    """The output directory cannot be used; str() is one line naming it."""
-
-
-class RanksError(FiberError, RuntimeError):
+class RanksError(FenicsFiberError, RuntimeError):
     """A command started on more MPI ranks than it can use; str() is one line."""
-
-
-def output_dir(out: str) -> Path:
-    """--out as a writable directory (made if missing), or OutputError naming it."""
-    path = Path(out)
-    if path.exists() and not path.is_dir():
-        raise OutputError(f"--out {out}: exists and is not a directory")
-    try:
-        path.mkdir(parents=True, exist_ok=True)
-        probe = path / ".fenics_fiber_write_test"
-        probe.write_bytes(b"")
-        probe.unlink()
-    except OSError as err:
-        raise OutputError(f"--out {out}: cannot write there ({err.strerror})") from None
-    return path
-
-
-@contextmanager
-def writing(directory: Path):
-    """Hold `directory` for this command (io.lock): DirectoryLocked when another process
-    writes it; a note when the lock of a process that died is taken over."""
-    with OutputLock(directory) as lock:
-        if lock.taken_over:
-            print(f"fenics-fiber: note: {directory}: took over the lock left by "
-                  f"{lock.taken_over}, which is no longer running", file=sys.stderr)
-        yield
 
 
 def run_command(scene_path: str, overrides: list[str], out: str) -> int:
     """`fenics-fiber run`: one scene into DIR (results.json, states, XDMF; a network run also
     metrics.json); exit 0, or 3 when a load could not be passed."""
-    from fenics_fiber import scene as scene_mod
-    resolved = scene_mod.load(scene_path, overrides)   # bad input fails before MPI starts
+    scene = api.load_scene(scene_path, overrides)     # bad input fails before MPI starts
     from mpi4py import MPI
     if MPI.COMM_WORLD.size > 1:             # one line from rank 0, the others stop quietly
         if MPI.COMM_WORLD.rank == 0:
@@ -106,40 +74,15 @@ def run_command(scene_path: str, overrides: list[str], out: str) -> int:
                               f"yet); run it without mpirun, or use `mpirun -n K fenics-fiber "
                               f"study` to spread networks over ranks")
         return 2
-    out_dir = output_dir(out)
-    with writing(out_dir):
-        return _run(resolved, scene_path, overrides, out_dir)
-
-
-def _run(resolved: dict, scene_path: str, overrides: list[str], out_dir: Path) -> int:
-    from fenics_fiber.experiment import budget
-    budget.check(resolved, out_dir)
-    _quiet()
-    from fenics_fiber.io.files import write_json
-    from fenics_fiber.io.results import results_document
-    t0 = time.perf_counter()
-    if resolved["geometry"]["type"] == "network":
-        from fenics_fiber.experiment import network_program
-        result = network_program.run(resolved, out_dir,
-                                     progress=lambda line: print(line, flush=True),
-                                     step_progress=lambda line: print(line, file=sys.stderr,
-                                                                      flush=True))
-    else:
-        from fenics_fiber.experiment import single_beam
-        result = single_beam.run(resolved, out_dir)
-    doc = results_document(resolved, scene_path, overrides, result, time.perf_counter() - t0)
-    write_json(out_dir / "results.json", doc)
-    if resolved["geometry"]["type"] == "network":
-        from fenics_fiber.analysis.run_metrics import evaluate_run
-        evaluate_run(out_dir)
-    if result["error"]:
-        print(f"fenics-fiber: stopped: {result['error']['message']}; converged states kept in "
-              f"{out_dir / 'results.json'}", file=sys.stderr)
+    r = api.run(scene, out, progress=lambda line: print(line, flush=True),
+                step_progress=lambda line: print(line, file=sys.stderr, flush=True))
+    if r.error:
+        print(f"fenics-fiber: stopped: {r.error['message']}; converged states kept in "
+              f"{r.directory / 'results.json'}", file=sys.stderr)
         return 3
-    last = result["states"][-1]
-    print(f"{resolved['scene']['name']}: {len(result['states']) - 1} steps, "
-          f"{result['solver']['newton_iterations']} Newton iterations, final state "
-          f"{'stable' if last['stable'] else 'NOT certified stable'}; wrote {out_dir}")
+    print(f"{r.scene.scene.name}: {len(r.states) - 1} steps, "
+          f"{r.solver['newton_iterations']} Newton iterations, final state "
+          f"{'stable' if r.states[-1].stable else 'NOT certified stable'}; wrote {r.directory}")
     return 0
 
 
@@ -154,8 +97,8 @@ def network_command(scene_path: str, overrides: list[str], out: str, mesh: bool,
                          resolved["geometry"]["type"])
     from fenics_fiber.network.cut import scene_network
     from fenics_fiber.network.files import save_network
-    out_dir = output_dir(out)
-    with writing(out_dir):
+    out_dir = api.output_dir(out)
+    with api.holding(out_dir):
         t0 = time.perf_counter()
         if source:    # the conversion is written as it is; the cut is applied when it is used
             from fenics_fiber.network.importers import import_network
@@ -197,53 +140,24 @@ def study_command(scene_path: str, overrides: list[str], out: str,
                   metrics_only: bool = False) -> int:
     """`fenics-fiber study`: the seeds of a scene on the MPI ranks, then study.json; exit 3 when a
     seed failed."""
-    from fenics_fiber import scene as scene_mod
-    resolved = scene_mod.load(scene_path, overrides)
-    if resolved["geometry"]["type"] != "network":
-        raise SceneError("geometry.type", "the study command needs geometry.type = 'network'",
-                         resolved["geometry"]["type"])
+    scene = api.load_scene(scene_path, overrides)
     from mpi4py import MPI
-
-    from fenics_fiber.experiment import budget
-    from fenics_fiber.io.study_files import check_study_dir
-    comm, seeds = MPI.COMM_WORLD, resolved["study"]["seeds"]
-    problem = None
-    with ExitStack() as held:      # rank 0 holds the directory for the whole study
-        if comm.rank == 0:         # one rank checks, every rank stops on what it found
-            try:
-                out_dir = output_dir(out)
-                held.enter_context(writing(out_dir))
-                scene_mod.check_network_files(resolved, seeds)
-                if metrics_only:
-                    check_study_dir(out_dir, seeds)
-                else:
-                    budget.check(resolved, out_dir, runs=len(seeds),
-                                 parallel=min(comm.size, len(seeds)))
-            except FiberError as err:
-                problem = str(err)
-        problem = comm.bcast(problem, root=0)
-        if problem is not None:
-            if comm.rank == 0:
-                raise StudyError(problem)
-            return 2
-        return _study(resolved, scene_path, overrides, out, metrics_only)
-
-
-def _study(resolved: dict, scene_path: str, overrides: list[str], out: str,
-           metrics_only: bool) -> int:
-    from mpi4py import MPI
-
-    from fenics_fiber.experiment.study import run_study
-    _quiet()
-    doc = run_study(resolved, scene_path, overrides, Path(out),
-                    progress=lambda line: print(line, flush=True), metrics_only=metrics_only)
-    if MPI.COMM_WORLD.rank != 0:
+    rank = MPI.COMM_WORLD.rank
+    try:
+        st = api.study(scene, out, progress=lambda line: print(line, flush=True),
+                       metrics_only=metrics_only)
+    except StudyError:
+        if rank == 0:                      # one line, from rank 0
+            raise
+        return 2
+    if rank != 0:
         return 0
+    doc = st.document
     failed = [s for s, r in doc["seeds"].items() if r["status"] != "complete"]
     print(f"study: {len(doc['completed_seeds'])} of {len(doc['seeds'])} seeds complete in "
           f"{doc['timing']['wall_s']:.1f} s on {doc['timing']['ranks']} rank(s); wrote "
-          f"{Path(out) / 'study.json'}" + (f"; FAILED seeds: {', '.join(failed)}" if failed
-                                           else ""), flush=True)
+          f"{st.directory / 'study.json'}" + (f"; FAILED seeds: {', '.join(failed)}" if failed
+                                              else ""), flush=True)
     return 3 if failed else 0
 
 
@@ -254,7 +168,7 @@ def metrics_command(run_dir: str) -> int:
     if not (path / "results.json").exists():
         raise DamagedFile(path / "results.json", "missing (give the --out directory of a network "
                       "`fenics-fiber run`, or of one seed of a study)")
-    with writing(path):
+    with api.holding(path):
         doc = evaluate_run(path)
     print(f"metrics: {len(doc['levels'])} levels of {doc['run']}; wrote {path / 'metrics.json'}")
     return 0
@@ -262,25 +176,9 @@ def metrics_command(run_dir: str) -> int:
 
 def figures_command(study_dir: str) -> int:
     """`fenics-fiber figures`: the paper's figures from a study directory."""
-    from fenics_fiber.analysis.figures import draw_all
-    from fenics_fiber.io.study_files import read_study
-    path = Path(study_dir)
-    read_study(path)                  # a directory that is not a study gets no lock file
-    with writing(path):
-        written = draw_all(path)
+    written = api.figures(study_dir)
     print(f"figures: wrote {len(written)} files to {Path(study_dir) / 'figures'}")
     return 0
-
-
-def _quiet():
-    """Silence the JIT's INFO chatter and dolfinx's C++ warnings: failures are reported by us."""
-    import logging
-    # setuptools (run by the JIT) resets the root level while compiling: filter instead
-    logging.getLogger().addFilter(lambda record: record.levelno >= logging.WARNING)
-    import dolfinx.log
-    dolfinx.log.set_log_level(dolfinx.log.LogLevel.ERROR)
-    from fenics_fiber.io.xdmf import silence_hdf5_errors
-    silence_hdf5_errors()
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -323,8 +221,8 @@ def report_errors(action, prog: str = "fenics-fiber") -> int:
     previous = signal.signal(signal.SIGTERM, _terminate)
     try:
         return action() or 0
-    except FiberError as err:
-        return _error(prog, str(err))
+    except FenicsFiberError as err:
+        return _error(prog, str(err), err.exit_code)
     except OSError as err:                 # a full disk, a directory that went away, ...
         where = f"{err.filename}: " if err.filename else ""
         hint = ("; free some space and rerun the same command: finished work is kept"
@@ -372,9 +270,9 @@ def _internal_error(prog: str, err: Exception) -> int:
     return 1
 
 
-def _error(prog: str, message: str) -> int:
+def _error(prog: str, message: str, code: int = 2) -> int:
     print(f"{prog}: error: {message}", file=sys.stderr)
-    return 2
+    return code
 
 
 if __name__ == "__main__":

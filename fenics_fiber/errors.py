@@ -1,8 +1,9 @@
-"""The base of every error that reaches a user as one line (exit 2): bad input, a file that
-fails its check, an output directory that cannot be used. Its str() is that line and names
-the key, file or directory."""
+"""The base of every error that reaches a user as one line: bad input, a file that fails its
+check, an output directory that cannot be used. Its str() is that line and names the key, file
+or directory; `exit_code` is the command line's exit status for it."""
 
 
-class FiberError(Exception):
-    """An error the command line reports in one line; str() names the key, file or
-    directory."""
+class FenicsFiberError(Exception):
+    """An error reported in one line; str() names the key, file or directory. The command
+    line prints `fenics-fiber: error: <str>` and exits with `exit_code`."""
+    exit_code = 2

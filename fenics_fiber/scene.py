@@ -17,11 +17,11 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable
 
-from fenics_fiber.errors import FiberError
+from fenics_fiber.errors import FenicsFiberError
 from fenics_fiber.io.inputs import read_input
 
 
-class SceneError(FiberError, ValueError):
+class SceneError(FenicsFiberError, ValueError):
     """Bad scene input; str() is one line naming the key and what is allowed."""
 
     def __init__(self, key: str, allowed: str, got: Any = None):

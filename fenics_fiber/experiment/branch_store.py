@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from fenics_fiber.errors import FiberError
+from fenics_fiber.errors import FenicsFiberError
 from fenics_fiber.io.files import (
     DamagedFile,
     load_arrays,
@@ -36,7 +36,7 @@ BRANCH_FORMAT = "fenics_fiber.branch/1"
 MARK_TOL = 1e-12        # loads closer than this are the same mark
 
 
-class RunConflict(FiberError, RuntimeError):
+class RunConflict(FenicsFiberError, RuntimeError):
     """The output directory holds another scene's run; str() is one line."""
 
 

@@ -14,7 +14,7 @@ from __future__ import annotations
 import shutil
 from pathlib import Path
 
-from fenics_fiber.errors import FiberError
+from fenics_fiber.errors import FenicsFiberError
 from fenics_fiber.network.files import load_network
 from fenics_fiber.network.graph import NetworkError
 from fenics_fiber.scene import SceneError, network_file
@@ -24,7 +24,7 @@ MEMORY_PER_DOF = 20 * 2**10
 STATES_PER_MARK = 1.5
 
 
-class DiskError(FiberError, RuntimeError):
+class DiskError(FenicsFiberError, RuntimeError):
     """The output directory has too little free space; str() is one line naming it."""
 
 

@@ -21,11 +21,11 @@ import numpy as np
 from mpi4py import MPI
 
 from fenics_fiber.analysis.run_metrics import evaluate_run
-from fenics_fiber.experiment import network_program
+from fenics_fiber.experiment.run_recipe import execute
 from fenics_fiber.io.files import DamagedFile, read_json, verify, write_json
-from fenics_fiber.io.results import results_document
 from fenics_fiber.io.study_files import STUDY_FORMAT
 from fenics_fiber.scene import run_identity
+from fenics_fiber.typed_scene import Scene
 
 
 def seed_scene(scene: dict, seed: int) -> dict:
@@ -75,13 +75,8 @@ def run_one(scene: dict, scene_file: str, overrides: list, run_dir: Path, progre
         return {"seed": seed, "status": "complete", "skipped": True}
     run_dir.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
-    result = network_program.run(scene, run_dir, MPI.COMM_SELF,
-                             progress=lambda line: progress(f"seed {seed}: {line.strip()}"))
-    doc = results_document(scene, scene_file, overrides, result, time.perf_counter() - t0)
-    # cumulative within the rank's process: the largest of the seeds it has run so far
-    doc["timing"]["peak_rss_mib"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
-    write_json(run_dir / "results.json", doc)
-    evaluate_run(run_dir)
+    result = execute(Scene(scene, scene_file, tuple(overrides)), run_dir, MPI.COMM_SELF,
+                     lambda line: progress(f"seed {seed}: {line.strip()}"))
     status = "failed" if result["error"] else "complete"
     progress(f"seed {seed}: {status} in {time.perf_counter() - t0:.1f} s")
     return {"seed": seed, "status": status, "error": result["error"]}

@@ -21,10 +21,10 @@ from pathlib import Path
 
 import numpy as np
 
-from fenics_fiber.errors import FiberError
+from fenics_fiber.errors import FenicsFiberError
 
 
-class DamagedFile(FiberError, RuntimeError):
+class DamagedFile(FenicsFiberError, RuntimeError):
     """A file the program reads back is missing or fails its check; str() is one line."""
 
     def __init__(self, path: Path, reason: str):

@@ -4,20 +4,20 @@ is inside, reading ends in the parsed content or in one line naming the file.
 `read_input(path, parse, bad)` reads the bytes, then `parse(bytes)`. A file that cannot be
 read, and any failure of `parse` on what it holds (a library's IndexError on a text file named
 .mat included), becomes `bad(reason)`: the caller's one-line error naming the key or option
-that gave the file. Errors that already are one line (FiberError) pass unchanged.
+that gave the file. Errors that already are one line (FenicsFiberError) pass unchanged.
 """
 from __future__ import annotations
 
 from pathlib import Path
 from typing import Callable, TypeVar
 
-from fenics_fiber.errors import FiberError
+from fenics_fiber.errors import FenicsFiberError
 
 T = TypeVar("T")
 MAX_INPUT_BYTES = 1 << 30          # 1 GiB: far above any network or scene
 
 
-def read_input(path: Path, parse: Callable[[bytes], T], bad: Callable[[str], FiberError],
+def read_input(path: Path, parse: Callable[[bytes], T], bad: Callable[[str], FenicsFiberError],
                what: str = "file") -> T:
     """parse(the bytes of path), or bad(reason) for a file that is missing, unreadable, too
     large or that parse fails on."""
@@ -34,7 +34,7 @@ def read_input(path: Path, parse: Callable[[bytes], T], bad: Callable[[str], Fib
         raise bad(f"cannot be read ({err.strerror or err.__class__.__name__})") from None
     try:
         return parse(data)
-    except FiberError:
+    except FenicsFiberError:
         raise
     except Exception as err:       # noqa: BLE001 - whatever the file holds
         detail = (str(err).splitlines() or [""])[0][:120]

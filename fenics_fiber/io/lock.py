@@ -18,12 +18,12 @@ import sys
 import time
 from pathlib import Path
 
-from fenics_fiber.errors import FiberError
+from fenics_fiber.errors import FenicsFiberError
 
 LOCK_NAME = ".fenics_fiber.lock"
 
 
-class DirectoryLocked(FiberError, RuntimeError):
+class DirectoryLocked(FenicsFiberError, RuntimeError):
     """Another process writes the directory; str() is one line naming it and the holder."""
 
 

@@ -1,7 +1,8 @@
 """The results document (results.json) and dotted-path lookup in documents read back."""
 from __future__ import annotations
 
-from fenics_fiber import __version__, compat
+from fenics_fiber import compat
+from fenics_fiber.version import __version__
 
 
 def results_document(scene: dict, scene_file: str, overrides: list, result: dict,

@@ -9,13 +9,13 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from fenics_fiber.errors import FiberError
+from fenics_fiber.errors import FenicsFiberError
 from fenics_fiber.io.files import DamagedFile, read_json
 
 STUDY_FORMAT = "fenics_fiber.study/1"
 
 
-class StudyError(FiberError, RuntimeError):
+class StudyError(FenicsFiberError, RuntimeError):
     """A directory that is not a usable study; str() is one line naming it."""
 
 
@@ -37,6 +37,35 @@ def read_study(study_dir: Path, need_seeds: bool = True) -> dict:
         raise StudyError(f"{path}: no seed of this study has finished; nothing to draw "
                          "(run `fenics-fiber study` to completion first)")
     return doc
+
+
+class Study:
+    """A study directory read back, verified: `document` is study.json; `seeds` the seeds it
+    lists, `completed_seeds` those finished; `run(seed)` one seed's Run (verified)."""
+
+    def __init__(self, study_dir: str | Path):
+        """Read DIR/study.json (StudyError or DamagedFile, one line, if it is not a study)."""
+        self.directory = Path(study_dir)
+        self.document = read_study(self.directory, need_seeds=False)
+        self.seeds = sorted(int(s) for s in self.document["seeds"])
+        self.completed_seeds = list(self.document["completed_seeds"])
+
+    def run(self, seed: int):
+        """Seed `seed`'s run directory as a Run (see fenics_fiber.io.run_files)."""
+        from fenics_fiber.io.run_files import Run
+        if seed not in self.seeds:
+            raise StudyError(f"{self.directory}: has no seed {seed} (seeds: "
+                             f"{', '.join(map(str, self.seeds))})")
+        return Run(self.directory / f"seed_{seed}")
+
+    def __repr__(self) -> str:
+        return (f"Study({str(self.directory)!r}, {len(self.completed_seeds)} of "
+                f"{len(self.seeds)} seeds complete)")
+
+
+def open_study(study_dir: str | Path) -> Study:
+    """A finished (or partly finished) study directory read back and verified."""
+    return Study(study_dir)
 
 
 def seed_dirs(study_dir: Path) -> list[Path]:

@@ -12,10 +12,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from fenics_fiber.errors import FiberError
+from fenics_fiber.errors import FenicsFiberError
 
 
-class NetworkError(FiberError, ValueError):
+class NetworkError(FenicsFiberError, ValueError):
     """Impossible network parameters; str() names the parameter."""
 
     def __init__(self, key: str, message: str):

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
-from fenics_fiber.errors import FiberError
+from fenics_fiber.errors import FenicsFiberError
 from fenics_fiber.io.inputs import read_input
 from fenics_fiber.network.convert import to_network
 from fenics_fiber.network.graph import Network, NetworkError
@@ -19,7 +19,7 @@ BEAM_TYPES = ("B21", "B22", "B31", "B32")      # 2-node and 3-node beams: one se
 ATTACHMENT_SET = "CONNECT"                     # the .inp node set tied to the inclusion
 
 
-class ImportFailed(FiberError, RuntimeError):
+class ImportFailed(FenicsFiberError, RuntimeError):
     """A foreign network file that cannot be converted; str() is one line naming it."""
 
 

@@ -107,23 +107,7 @@ class TangentFactor:
         if nev <= 0 or not self._usable(v0):  # every dof constrained, or factors that are not
             v0.destroy()                      # finite (a diverged iterate): no eigenpair
             return np.zeros(0), np.zeros((A.getLocalSize()[0], 0))
-        eps = SLEPc.EPS().create(self.comm)
-        eps.setOperators(A)
-        eps.setProblemType(SLEPc.EPS.ProblemType.HEP)
-        eps.setDimensions(nev, min(nev + EXTRA_VECTORS, A.getSize()[0]))
-        eps.setWhichEigenpairs(SLEPc.EPS.Which.TARGET_MAGNITUDE)
-        eps.setTarget(0.0)
-        eps.setTolerances(EIGEN_TOL, EIGEN_MAX_IT)
-        st = eps.getST()
-        st.setType("sinvert")
-        st.setShift(0.0)
-        # SLEPc's own solver applies our factors through a shell preconditioner: SLEPc resets
-        # its solver after each solve, and ours keeps its ordering and symbolic factorisation
-        inner = st.getKSP()
-        inner.setType("preonly")
-        inner.getPC().setType("python")
-        inner.getPC().setPythonContext(_FactorSolve(self.ksp))
-        eps.setInitialSpace([v0])
+        eps = self._eigensolver(nev, v0)
         try:
             with _signals_held():
                 eps.solve()
@@ -150,6 +134,29 @@ class TangentFactor:
         vecs = np.column_stack([p[1] for p in pairs]) if pairs else \
             np.zeros((A.getLocalSize()[0], 0))
         return vals, vecs
+
+    def _eigensolver(self, nev: int, v0: PETSc.Vec) -> SLEPc.EPS:
+        """Krylov-Schur for the nev eigenvalues nearest 0 of K, shift-invert about 0 on the
+        existing factorisation, started from v0."""
+        A = self.A
+        eps = SLEPc.EPS().create(self.comm)
+        eps.setOperators(A)
+        eps.setProblemType(SLEPc.EPS.ProblemType.HEP)
+        eps.setDimensions(nev, min(nev + EXTRA_VECTORS, A.getSize()[0]))
+        eps.setWhichEigenpairs(SLEPc.EPS.Which.TARGET_MAGNITUDE)
+        eps.setTarget(0.0)
+        eps.setTolerances(EIGEN_TOL, EIGEN_MAX_IT)
+        st = eps.getST()
+        st.setType("sinvert")
+        st.setShift(0.0)
+        # SLEPc's own solver applies our factors through a shell preconditioner: SLEPc resets
+        # its solver after each solve, and ours keeps its ordering and symbolic factorisation
+        inner = st.getKSP()
+        inner.setType("preonly")
+        inner.getPC().setType("python")
+        inner.getPC().setPythonContext(_FactorSolve(self.ksp))
+        eps.setInitialSpace([v0])
+        return eps
 
     def _usable(self, probe: PETSc.Vec) -> bool:
         """Whether K and its factors are finite: K's norm and one solve of `probe`."""

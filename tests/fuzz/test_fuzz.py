@@ -30,7 +30,7 @@ from strategies import KEYS, invalid_value, small_scene, toml, valid_value
 
 from fenics_fiber import cli
 from fenics_fiber import scene as scene_mod
-from fenics_fiber.errors import FiberError
+from fenics_fiber.errors import FenicsFiberError
 
 CAMPAIGN = os.environ.get("FENICS_FIBER_FUZZ") == "campaign"
 N_VALID = int(os.environ.get("FENICS_FIBER_FUZZ_VALID", 60))
@@ -288,7 +288,7 @@ def test_mutated_mat_and_inp_files_import_or_are_refused_naming_the_file():
             path.write_bytes(content)
             try:
                 net = import_network(path, scene)
-            except FiberError as err:
+            except FenicsFiberError as err:
                 assert str(path) in str(err) and "\n" not in str(err), str(err)
                 tally["refused"] += 1
                 return
@@ -298,7 +298,7 @@ def test_mutated_mat_and_inp_files_import_or_are_refused_naming_the_file():
             try:
                 scene_network(used)
                 tally["imported and cut"] += 1
-            except FiberError as err:
+            except FenicsFiberError as err:
                 assert "network.geom.json" in str(err) and "\n" not in str(err), str(err)
                 tally["imported, refused when used"] += 1
     one()

@@ -1,0 +1,139 @@
+"""The Python interface: load a scene, run it, read a run back; a study and its figures.
+The command line is a thin layer over these functions; one recipe makes a run
+(experiment.run_recipe.execute), for the command line, the study and `run` alike.
+
+    import fenics_fiber as ff
+    scene = ff.load_scene("scenes/cantilever.toml", {"load.alpha": 3})
+    r = ff.run(scene, "out/x")
+    r.states[-1].energy, ff.open_run("out/x").states == r.states
+"""
+from __future__ import annotations
+
+import sys
+import time
+from contextlib import ExitStack, contextmanager
+from pathlib import Path
+
+from fenics_fiber.errors import FenicsFiberError
+from fenics_fiber.experiment.run_recipe import execute, quiet
+from fenics_fiber.io.lock import OutputLock
+from fenics_fiber.io.run_files import Run, open_run
+from fenics_fiber.io.study_files import Study, StudyError, open_study, read_study
+from fenics_fiber.scene import SceneError
+from fenics_fiber.typed_scene import Scene
+
+
+class OutputError(FenicsFiberError, RuntimeError):
+    """The output directory cannot be used; str() is one line naming it."""
+
+
+def load_scene(path: str | Path, overrides=()) -> Scene:
+    """A scene file, validated, with overrides: a dict {"load.alpha": 3} or "key=value"
+    strings (TOML values, as `--set`). SceneError (one line naming the key) on bad input."""
+    return Scene.from_file(path, overrides)
+
+
+def output_dir(out: str | Path) -> Path:
+    """`out` as a writable directory (made if missing), or OutputError naming it."""
+    path = Path(out)
+    if path.exists() and not path.is_dir():
+        raise OutputError(f"--out {out}: exists and is not a directory")
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+        probe = path / ".fenics_fiber_write_test"
+        probe.write_bytes(b"")
+        probe.unlink()
+    except OSError as err:
+        raise OutputError(f"--out {out}: cannot write there ({err.strerror})") from None
+    return path
+
+
+@contextmanager
+def holding(directory: Path, note=None):
+    """Hold `directory` for this writer (io.lock): DirectoryLocked when another process
+    writes it. note(line) is told when the lock of a process that died is taken over
+    (default: stderr)."""
+    with OutputLock(directory) as lock:
+        if lock.taken_over:
+            (note or _stderr)(f"fenics-fiber: note: {directory}: took over the lock left by "
+                              f"{lock.taken_over}, which is no longer running")
+        yield
+
+
+def run(scene: Scene | str | Path, out: str | Path, *, comm=None, progress=None,
+        step_progress=None) -> Run:
+    """Run a scene into `out` (results.json, states, XDMF; a network run also metrics.json)
+    and return it read back. A rerun into the same directory resumes and reuses finished
+    branches. progress(line): each branch of a network run; step_progress(line): each
+    accepted state. A run that could not pass a load level is still returned, with
+    `run.error` set and every converged state kept. comm: one rank (default COMM_WORLD, which
+    must then have one rank)."""
+    scene = scene if isinstance(scene, Scene) else load_scene(scene)
+    from mpi4py import MPI
+    comm = comm if comm is not None else MPI.COMM_WORLD
+    out_dir = output_dir(out)
+    with holding(out_dir):
+        execute(scene, out_dir, comm, progress or (lambda line: None), step_progress)
+    return open_run(out_dir)
+
+
+def study(scene: Scene | str | Path, out: str | Path, *, comm=None, progress=None,
+          metrics_only: bool = False) -> Study:
+    """The scene's seeds (study.seeds) spread over the ranks of `comm` (default
+    COMM_WORLD), each network into out/seed_N, then out/study.json; returns the study read
+    back, on every rank. A rerun skips finished seeds; metrics_only: solve nothing, recompute
+    the metrics of finished seeds. StudyError (the same one line on every rank) when the
+    study cannot start; a seed that fails is recorded in study.json, the others still run."""
+    scene = scene if isinstance(scene, Scene) else load_scene(scene)
+    if scene.geometry.type != "network":
+        raise SceneError("geometry.type", "a study needs geometry.type = 'network'",
+                         scene.geometry.type)
+    from mpi4py import MPI
+
+    from fenics_fiber.experiment.study import run_study
+    comm = comm if comm is not None else MPI.COMM_WORLD
+    with ExitStack() as held:      # rank 0 holds the directory for the whole study
+        problem = None
+        if comm.rank == 0:         # one rank checks, every rank stops on what it found
+            try:
+                out_dir = output_dir(out)
+                held.enter_context(holding(out_dir))
+                _check_study(scene, out_dir, comm, metrics_only)
+            except FenicsFiberError as err:
+                problem = str(err)
+        problem = comm.bcast(problem, root=0)
+        if problem is not None:
+            raise StudyError(problem)
+        quiet()
+        run_study(scene.to_dict(), scene.file, list(scene.overrides), Path(out), comm,
+                  progress or (lambda line: None), metrics_only)
+    comm.Barrier()
+    return open_study(out)
+
+
+def _check_study(scene: Scene, out_dir: Path, comm, metrics_only: bool):
+    """What must hold before a study starts (rank 0): its network files, and the disk and
+    memory budget (or, for metrics_only, finished seeds to recompute)."""
+    from fenics_fiber import scene as scene_mod
+    from fenics_fiber.experiment import budget
+    from fenics_fiber.io.study_files import check_study_dir
+    resolved, seeds = scene.to_dict(), list(scene.study.seeds)
+    scene_mod.check_network_files(resolved, seeds)
+    if metrics_only:
+        check_study_dir(out_dir, seeds)
+    else:
+        budget.check(resolved, out_dir, runs=len(seeds), parallel=min(comm.size, len(seeds)))
+
+
+def figures(study_dir: str | Path) -> list[Path]:
+    """The paper's figures of a finished study (PNG + PDF in study_dir/figures; nothing is
+    re-solved); returns the files written."""
+    from fenics_fiber.analysis.figures import draw_all
+    path = Path(study_dir)
+    read_study(path)        # a directory that is not a study (or has no seed) gets no lock
+    with holding(path):
+        return draw_all(path)
+
+
+def _stderr(line: str):
+    print(line, file=sys.stderr, flush=True)

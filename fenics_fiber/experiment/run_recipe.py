@@ -1,0 +1,48 @@
+"""The one recipe of a run, shared by `fenics_fiber.run`, the command line and the study:
+check the disk and memory budget, solve, write results.json and (networks) metrics.json."""
+from __future__ import annotations
+
+import resource
+import time
+from pathlib import Path
+
+from fenics_fiber.typed_scene import Scene
+
+
+def execute(scene: Scene, out_dir: Path, comm, progress, step_progress=None) -> dict:
+    """The one recipe of a run (the caller holds `out_dir`): check the disk budget, solve,
+    write results.json, and for a network its metrics.json; returns results.json's content."""
+    from fenics_fiber.experiment import budget
+    from fenics_fiber.io.files import write_json
+    from fenics_fiber.io.results import results_document
+    resolved = scene.to_dict()
+    budget.check(resolved, out_dir)
+    quiet()
+    t0 = time.perf_counter()
+    if resolved["geometry"]["type"] == "network":
+        from fenics_fiber.experiment import network_program
+        result = network_program.run(resolved, out_dir, comm, progress=progress,
+                                     step_progress=step_progress)
+    else:
+        from fenics_fiber.experiment import single_beam
+        result = single_beam.run(resolved, out_dir, comm)
+    doc = results_document(resolved, scene.file, list(scene.overrides), result,
+                           time.perf_counter() - t0)
+    # this process's peak so far (in a study rank: the largest of the seeds it has run)
+    doc["timing"]["peak_rss_mib"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    doc = write_json(out_dir / "results.json", doc)
+    if resolved["geometry"]["type"] == "network":
+        from fenics_fiber.analysis.run_metrics import evaluate_run
+        evaluate_run(out_dir)
+    return doc
+
+
+def quiet():
+    """Silence the JIT's INFO chatter and dolfinx's C++ warnings: failures are reported by us."""
+    import logging
+    # setuptools (run by the JIT) resets the root level while compiling: filter instead
+    logging.getLogger().addFilter(lambda record: record.levelno >= logging.WARNING)
+    import dolfinx.log
+    dolfinx.log.set_log_level(dolfinx.log.LogLevel.ERROR)
+    from fenics_fiber.io.xdmf import silence_hdf5_errors
+    silence_hdf5_errors()
