@@ -33,7 +33,7 @@ def write_tangent(size: float, path: Path):
     import dolfinx.fem.petsc
 
     from fenics_fiber import scene
-    from fenics_fiber.experiment.network_program import NetworkModel
+    from fenics_fiber.model.network import NetworkModel
     s = scene.load(ROOT / "scenes/paper.toml",
                    ["output.xdmf=false", f"network.domain_size={size}"])
     model = NetworkModel(s, comm=MPI.COMM_SELF)

@@ -10,7 +10,6 @@ The command line is a thin layer over these functions; one recipe makes a run
 from __future__ import annotations
 
 import sys
-import time
 from contextlib import ExitStack, contextmanager
 from pathlib import Path
 

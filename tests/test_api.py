@@ -18,12 +18,6 @@ from fenics_fiber.scene import SceneError
 NETWORK = {"network.domain_size": 8, "load.levels": [0.2], "output.xdmf": False}
 
 
-def test_every_public_name_is_documented():
-    for name in ff.__all__:
-        if name != "__version__":
-            assert getattr(ff, name).__doc__, name
-
-
 def test_scene_variants_are_validated_and_frozen():
     s = ff.load_scene(SCENES / "cantilever.toml", {"load.alpha": 3})
     assert s.load.alpha == 3.0 and s.overrides == ("load.alpha=3",)
@@ -68,9 +62,14 @@ def test_a_damaged_file_of_a_run_is_one_line_naming_it(tmp_path):
         ff.open_run(tmp_path / "nothing")
 
 
-def test_a_network_run_gives_its_records_fields_and_network(tmp_path):
-    scene = ff.load_scene(SCENES / "paper.toml", NETWORK)
-    r = ff.run(scene, tmp_path / "net")
+@pytest.fixture(scope="module")
+def network_run(tmp_path_factory):
+    return ff.run(ff.load_scene(SCENES / "paper.toml", NETWORK),
+                  tmp_path_factory.mktemp("api") / "net")
+
+
+def test_a_network_run_gives_its_records_fields_and_network(network_run):
+    r = network_run
     phases = {s.phase for s in r.states}
     assert phases == {"contraction", "recovery"} and r.metrics["levels"]
     assert all(s.certified for s in r.states)
@@ -79,15 +78,25 @@ def test_a_network_run_gives_its_records_fields_and_network(tmp_path):
     assert f["u"].shape == f["x"].shape and len(f["theta"]) == len(f["x"])
     assert len(f["segment_axial_force"]) == len(net.segments) == len(f["excess_length"])
     assert f["cells"].shape[1] == 3 and f["cells"].max() < len(f["x"])
-    grid = r.to_pyvista(r.states[-1])
+
+
+def test_a_state_as_a_pyvista_mesh(network_run):
+    pytest.importorskip("pyvista")
+    f = network_run.fields(-1)
+    grid = network_run.to_pyvista(-1)
     assert grid.n_cells == len(f["cells"]) and grid.n_points == len(f["x"])
-    # a damaged state file: refused when the run is opened, naming the file
-    state = r.directory / r.states[3].record["state_file"]
-    data = bytearray(state.read_bytes())
+    assert np.array_equal(grid.point_data["u"][:, :2], f["u"])
+
+
+def test_a_damaged_state_file_is_refused_when_the_run_is_opened(network_run, tmp_path):
+    copy = tmp_path / "copy"
+    shutil.copytree(network_run.directory, copy)
+    name = network_run.states[3].record["state_file"]
+    data = bytearray((copy / name).read_bytes())
     data[len(data) // 2] ^= 0xFF
-    state.write_bytes(bytes(data))
-    with pytest.raises(DamagedFile, match=f"{r.states[3].record['state_file']}: state fails"):
-        ff.open_run(r.directory)
+    (copy / name).write_bytes(bytes(data))
+    with pytest.raises(DamagedFile, match=f"{name}: state fails its checksum"):
+        ff.open_run(copy)
 
 
 STUDY_SCRIPT = """
@@ -124,3 +133,16 @@ def test_a_study_from_python_serial_and_on_two_ranks(tmp_path):
         assert doc["states"] == [[s.record for s in st.run(k).states] for k in (1, 2)]
     with pytest.raises(ff.FenicsFiberError, match="has no seed 3"):
         st.run(3)
+
+
+def test_the_readme_python_example_runs_as_written(tmp_path, monkeypatch):
+    text = (ROOT / "README.md").read_text()
+    code = text.split("## From Python", 1)[1].split("```python\n", 1)[1].split("```", 1)[0]
+    assert len(code.strip().splitlines()) <= 15
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "scenes").symlink_to(SCENES)
+    namespace = {}
+    exec(compile(code, "README.md", "exec"), namespace)
+    assert (tmp_path / "out/python/energy.png").stat().st_size > 0
+    assert namespace["same"].states == namespace["r"].states
+    assert namespace["energies"][-1] > 0 and namespace["fields"]["u"].shape[1] == 2

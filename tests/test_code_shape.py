@@ -75,3 +75,82 @@ def test_no_reference_to_files_outside_the_repository():
             for i, line in enumerate(p.read_text().splitlines(), 1)
             if outside.search(line) and p.name != "test_code_shape.py"]
     assert not hits, hits
+
+
+MAX_FILE_LINES = 500
+
+
+def test_no_module_over_500_lines():
+    long = [f"{name}: {len(path.read_text().splitlines())}" for name, path, _ in modules()
+            if len(path.read_text().splitlines()) > MAX_FILE_LINES]
+    assert not long
+
+
+def _chain(node) -> list[str]:
+    """The names along an attribute chain: cont.x.array -> ["cont", "x", "array"]."""
+    names = []
+    while isinstance(node, (ast.Attribute, ast.Subscript)):
+        if isinstance(node, ast.Attribute):
+            names.append(node.attr)
+        node = node.value
+    if isinstance(node, ast.Name):
+        names.append(node.id)
+    return names[::-1]
+
+
+def _writes_into_a_continuation(tree) -> list[int]:
+    """Lines that assign a Continuation's iterate or load, or append to its states, from
+    outside it: targets `<...cont...>.x.array[...]`, `<...cont...>.problem.lam`,
+    `<...cont...>.states` and calls `<...cont...>.states.append(...)` (a name or attribute
+    `cont` on the chain)."""
+    lines = []
+    for node in ast.walk(tree):
+        targets = node.targets if isinstance(node, ast.Assign) else \
+            [node.target] if isinstance(node, ast.AugAssign) else []
+        if isinstance(node, ast.Call) and isinstance(node.func, ast.Attribute):
+            targets = [node.func] if node.func.attr in ("append", "extend") else []
+        for t in targets:
+            chain = _chain(t)
+            if "cont" not in chain[:-2] and "cont" not in chain[:1]:
+                continue
+            tail = chain[chain.index("cont") + 1:]
+            if tail[:2] in (["x", "array"], ["problem", "lam"]) or tail[:1] == ["states"]:
+                lines.append(node.lineno)
+    return lines
+
+
+def test_no_write_into_a_continuation_from_outside_the_solver():
+    hits = [f"{name}:{line}" for name, path, tree in modules()
+            if not name.startswith("fenics_fiber.solver.")
+            for line in _writes_into_a_continuation(tree)]
+    assert not hits
+
+
+def test_the_write_check_sees_a_write():
+    tree = ast.parse("cont.x.array[:] = 0\nprog.cont.problem.lam = 1\ncont.states.append(s)\n"
+                     "w.x.array[:] = 0\n")
+    assert _writes_into_a_continuation(tree) == [1, 2, 3]
+
+
+def test_one_exception_base():
+    """Every exception the package defines derives from FenicsFiberError, except a signal
+    (Terminated) and the solver's own outcome (ContinuationError: a load that cannot be
+    passed, recorded in the results and reported as exit 3, not an input error)."""
+    import inspect
+
+    import fenics_fiber as ff
+    outside = {"Terminated", "ContinuationError"}
+    found = []
+    for name, _, tree in modules():
+        module = __import__(name, fromlist=["_"])
+        for node in tree.body:
+            cls = getattr(module, node.name, None) if isinstance(node, ast.ClassDef) else None
+            if inspect.isclass(cls) and issubclass(cls, BaseException):
+                found.append(cls)
+    assert len(found) >= 10
+    assert {c.__name__ for c in found if not issubclass(c, ff.FenicsFiberError)} == outside
+
+
+def test_every_public_name_has_a_docstring():
+    import fenics_fiber as ff
+    assert ff.__all__ and all(getattr(ff, n).__doc__ for n in ff.__all__ if n != "__version__")

@@ -1,10 +1,13 @@
 #!/usr/bin/env bash
-# The test command: the suite on the host's dolfinx, then inside a cached root of the other
-# Debian release (dolfinx 0.5.2 <-> 0.9.0). Fails if either fails or collects no test.
+# The test command: the suite on the host's dolfinx and, side by side (each half is mostly one
+# process; a machine has two cores or more), inside a cached root of the other Debian release
+# (dolfinx 0.5.2 <-> 0.9.0). The root's output streams; the host's follows when both are done.
+# Fails if either half fails or collects no test.
 set -uo pipefail
 cd "$(dirname "$0")/.."
 suite=$(tools/other-debian-suite.sh) || exit 1
 root=${OTHER_ROOT:-/var/cache/fenics_fiber/debian-$suite}
+host_log=$(mktemp /tmp/fenics-fiber-host-tests.XXXXXX)
 
 check() {  # pytest exit code -> ours; 5 (no test collected) is a failure here
     case "$1" in
@@ -14,24 +17,40 @@ check() {  # pytest exit code -> ours; 5 (no test collected) is a failure here
     esac
 }
 
-.venv/bin/python -m pytest -q "$@"
-check $? "host (Debian $(cat /etc/debian_version))" || exit 1
+host="host (Debian $(cat /etc/debian_version))"
 host_v=$(.venv/bin/python -c "import dolfinx; print(dolfinx.__version__)")
+echo "run-tests: $host suite on dolfinx $host_v runs alongside the root's (log: $host_log)"
+.venv/bin/python -m pytest -q "$@" >"$host_log" 2>&1 &
+host_pid=$!
+trap 'kill "$host_pid" 2>/dev/null' EXIT
 
-tools/other-debian-root.sh "$root" "$suite" >/dev/null || { echo "run-tests: could not build $root" >&2; exit 1; }
-src="$root/opt/fenics_fiber"
-rm -rf "$src" && mkdir -p "$src"
-tar --exclude=./.venv --exclude=./.git --exclude=./out -cf - . | tar -xf - -C "$src"
+rc=1
 mounted=""
-mount -t proc proc "$root/proc" 2>/dev/null && mounted="$root/proc"
-mount -t sysfs sysfs "$root/sys" 2>/dev/null && mounted="$mounted $root/sys"
-# the root fuzzes 20 valid scenes and 20 + 20 files (the host 60 and 60 + 60): the time budget
-chroot "$root" /usr/bin/env -i PATH=/usr/bin:/bin HOME=/root PYTHONPATH=/opt/fenics_fiber \
-    FENICS_FIBER_NO_PYVISTA=1 OMPI_MCA_plm=isolated OMPI_MCA_btl_vader_single_copy_mechanism=none \
-    FENICS_FIBER_FUZZ_VALID=20 FENICS_FIBER_FUZZ_FILES=20 \
-    sh -c "cd /opt/fenics_fiber && python3 -m pytest -q -p no:cacheprovider $*"
-rc=$?
-other_v=$(chroot "$root" python3 -c "import dolfinx; print(dolfinx.__version__)" 2>/dev/null | tail -n 1)
-for m in $mounted; do umount "$m"; done
+if tools/other-debian-root.sh "$root" "$suite" >/dev/null; then
+    src="$root/opt/fenics_fiber"
+    rm -rf "$src" && mkdir -p "$src"
+    tar --exclude=./.venv --exclude=./.git --exclude=./out -cf - . | tar -xf - -C "$src"
+    mount -t proc proc "$root/proc" 2>/dev/null && mounted="$root/proc"
+    mount -t sysfs sysfs "$root/sys" 2>/dev/null && mounted="$mounted $root/sys"
+    # the root fuzzes 20 valid scenes and 20 + 20 files (the host 60 and 60 + 60): the budget
+    chroot "$root" /usr/bin/env -i PATH=/usr/bin:/bin HOME=/root PYTHONPATH=/opt/fenics_fiber \
+        FENICS_FIBER_NO_PYVISTA=1 OMPI_MCA_plm=isolated OMPI_MCA_btl_vader_single_copy_mechanism=none \
+        FENICS_FIBER_FUZZ_VALID=20 FENICS_FIBER_FUZZ_FILES=20 \
+        sh -c "cd /opt/fenics_fiber && python3 -m pytest -q -p no:cacheprovider $*"
+    rc=$?
+    other_v=$(chroot "$root" python3 -c "import dolfinx; print(dolfinx.__version__)" 2>/dev/null | tail -n 1)
+    for m in $mounted; do umount "$m"; done
+else
+    echo "run-tests: could not build $root" >&2
+fi
+
+wait "$host_pid"
+host_rc=$?
+trap - EXIT
+echo "run-tests: the $host suite:"
+cat "$host_log"
+check $host_rc "$host" || exit 1
+[ -n "${other_v:-}" ] || exit 1
 check $rc "Debian $suite root" || exit 1
+rm -f "$host_log"
 echo "run-tests: passed on dolfinx $host_v (host) and dolfinx $other_v (Debian $suite root)"

@@ -14,11 +14,9 @@ are named on the progress stream and recomputed from the last good mark, never u
 from __future__ import annotations
 
 import datetime
-import hashlib
 from dataclasses import dataclass
 from pathlib import Path
 
-import numpy as np
 
 from fenics_fiber.errors import FenicsFiberError
 from fenics_fiber.io.files import (
@@ -38,11 +36,6 @@ MARK_TOL = 1e-12        # loads closer than this are the same mark
 
 class RunConflict(FenicsFiberError, RuntimeError):
     """The output directory holds another scene's run; str() is one line."""
-
-
-def content_hash(array: np.ndarray) -> str:
-    """SHA-256 of an array's bytes (identifies a state independently of its file)."""
-    return hashlib.sha256(np.ascontiguousarray(array).tobytes()).hexdigest()
 
 
 @dataclass

@@ -31,7 +31,7 @@ def probe(model, cont, arrays: dict, eps: float, strain: float) -> dict:
     force and energy, the probe stiffness and its energy check, and the certificates."""
     points = {}
     for name, target in (("minus", eps - strain), ("state", eps), ("plus", eps + strain)):
-        cont.x.array[:] = model.start_from(arrays)
+        cont.restore(model.start_from(arrays))
         ok, n, how = cont.relax(target)
         state = cont.certify(target, n, strain, "probe")
         points[name] = {"eps_r": target, "converged": ok, "certified": ok and state.certified,

@@ -22,7 +22,7 @@ from __future__ import annotations
 import numpy as np
 
 from fenics_fiber.experiment.branch_store import MARK_TOL
-from fenics_fiber.scene import LEVEL_DECIMALS
+from fenics_fiber.scene_schema import LEVEL_DECIMALS
 
 PROGRAM_TAGS = ("stage", "cycle")      # what a program's branches and states are tagged with
 

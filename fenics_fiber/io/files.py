@@ -98,6 +98,11 @@ def read_json(path: Path, what: str = "file") -> dict:
     return doc
 
 
+def content_hash(array: np.ndarray) -> str:
+    """SHA-256 of an array's bytes (identifies a state independently of its file)."""
+    return hashlib.sha256(np.ascontiguousarray(array).tobytes()).hexdigest()
+
+
 def sha256_file(path: Path) -> str:
     """SHA-256 of a file's bytes (hex)."""
     return hashlib.sha256(Path(path).read_bytes()).hexdigest()

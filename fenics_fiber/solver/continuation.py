@@ -27,6 +27,7 @@ from petsc4py import PETSc
 from fenics_fiber import compat
 from fenics_fiber.solver.events import handle_events
 from fenics_fiber.solver.problem import EquilibriumProblem
+from fenics_fiber.solver.proximal import proximal
 from fenics_fiber.solver.records import ContinuationError, State, Stats
 from fenics_fiber.solver.stability import TangentFactor
 from fenics_fiber.solver.steps import StepControl
@@ -34,16 +35,6 @@ from fenics_fiber.solver.steps import StepControl
 MIN_INCREMENT = 1e-4      # L: floor of the predicted increment in the path-jump test
 CRITICAL_OFFSET = 0.1     # a switch starts this fraction of the step past the critical load
 RESTARTS = ("branch_switch", "event")   # states after which the predictor starts afresh
-# the proximal iteration (_proximal, _proximal_round)
-PROXIMAL_ROUNDS = 3       # proximal + polish rounds before giving up
-PROXIMAL_ITERATIONS = 500  # inner solves per round
-PROXIMAL_MU_CAP = 1e6     # x mean|diag K|: mu beyond this means no progress is possible
-PROXIMAL_MU_UP = 10.0     # mu grows by this after a failed inner solve
-PROXIMAL_MU_DOWN_FAST = 0.25   # mu shrinks by this after an inner solve of <= 3 iterations
-PROXIMAL_MU_DOWN = 0.5    # ... and by this otherwise
-PROXIMAL_FLOOR = 1e-10    # x mean|diag K|: lower bound of mu besides 2 |lambda_min|
-PROXIMAL_TOL = 1e-9       # x max(|w|, 1): the iteration has stopped moving
-AITKEN_WINDOW = 5         # moves whose ratio must be steady (within 0.01) before a jump
 
 
 class Continuation:
@@ -101,6 +92,33 @@ class Continuation:
         self.states = [] if last is None else [last]
         self.terms_changed()
 
+    def restore(self, x: np.ndarray, lam: float | None = None):
+        """Set the current iterate to x (a trial undone, a saved state taken up) and, if
+        given, the load lam (applied to the model); the path's states are kept."""
+        self.x.array[:] = x
+        if lam is not None:
+            self.set_load(lam)
+            self.problem.lam = lam
+
+    def record(self, state: State):
+        """Add a state solved outside run() (the dynamic path's) to the path: it joins
+        `states` and goes to on_accept like any accepted state."""
+        self.states.append(state)
+        if self.on_accept is not None:
+            self.on_accept(state)
+
+    def perturbation_return(self, size: float = 1e-4, seed: int = 0) -> float:
+        """Max |w - w_0| after a random perturbation of size `size` (L_f, rad) and an
+        undamped re-solve at the same load: ~0 when the state is an isolated stable
+        equilibrium. The state is restored afterwards."""
+        x0 = self.x.array.copy()
+        rng = np.random.default_rng(seed)
+        self.restore(x0 + size * rng.uniform(-1, 1, size=x0.shape))
+        ok, _ = self.solve_at(self.lam)
+        moved = float(np.abs(self.x.array - x0).max()) if ok else float("nan")
+        self.restore(x0, self.lam)
+        return moved
+
     def terms_changed(self):
         """After an energy term changed its sparsity (links formed, broken or restored): a
         fresh Jacobian matrix, so its pattern, and with it the factorisations' ordering and
@@ -143,99 +161,8 @@ class Continuation:
         if ok or self.opts["stabilisation"] != "proximal":
             return ok, n, "newton"
         self.x.array[:] = x0
-        ok, m = self._proximal(lam)
+        ok, m = proximal(self, lam)
         return ok, n + m, "proximal"
-
-    def _proximal(self, lam: float, curvature: float | None = None) -> tuple[bool, int]:
-        """Pseudo-dynamic fallback from the current w at load lam; ends with undamped Newton.
-
-        mu starts at proximal_weight * mean|diag K| and halves (quarters after fast inner
-        solves) down to 2 |lowest eigenvalue|, so an unstable mode grows by ~2x per step
-        while each inner problem K + mu I stays positive definite. Near a fold the iteration
-        creeps: successive moves shrink by a steady ratio q close to 1. Then the remaining
-        distance, move q / (1 - q), decides when to stop, and an Aitken step (the move times
-        q / (1 - q)) jumps ahead. If the final undamped Newton fails, the iteration resumes
-        (three rounds at most), unless Newton stayed within displacement_tol of the proximal
-        end state (a round-off failure of its increment criterion).
-        """
-        p = self.problem
-        self.stats.proximal_activations += 1
-        self.set_load(lam)
-        p.lam = lam
-        A = self.newton.A
-        if curvature is None:           # assembles the tangent into A as it goes
-            vals = self._lowest_modes()[0]
-            curvature = vals[0] if vals.size else 0.0
-        else:
-            p.J(self.x, A)
-        diag_mean = self._stiffness_scale(A)
-        floor = max(2.0 * abs(curvature or 0.0), PROXIMAL_FLOOR * diag_mean)
-        mu = max(self.opts["proximal_weight"] * diag_mean, floor)
-        p.anchor = self.x.copy()
-        total = 0
-        for _round in range(PROXIMAL_ROUNDS):
-            ok, n, mu = self._proximal_round(lam, mu, floor, diag_mean)
-            total += n
-            if not ok:
-                break
-            x_end = self.x.array.copy()
-            ok, n = self.solve_at(lam)
-            total += n
-            if ok:
-                break
-            # near a fold Newton's own increment criterion can fail on round-off alone
-            # (increments ~1e-11 against atol 1e-12): if Newton did not move the proximal
-            # end state beyond the certificate's tolerance, keep that state; the certificate
-            # (Newton correction |K^-1 r|) then decides whether it is an equilibrium
-            if np.abs(self.x.array - x_end).max() < self.opts["displacement_tol"]:
-                self.x.array[:] = x_end
-                ok = True
-                break
-        self.stats.proximal_iterations += total
-        return ok, total
-
-    def _stiffness_scale(self, A) -> float:
-        """mean |K_ii| over the free dofs no penalty term touches: the scale of the proximal
-        term (a stiff penalty on a few dofs, e.g. cross-links, would set it otherwise)."""
-        dofs = self.free
-        penalised = [term.penalised_dofs() for term in self.problem.terms]
-        if any(len(d) for d in penalised):
-            dofs = np.setdiff1d(dofs, np.concatenate(penalised))
-        return float(np.mean(np.abs(A.getDiagonal().array[dofs]))) if dofs.size else 1.0
-
-    def _proximal_round(self, lam, mu, floor, diag_mean) -> tuple[bool, int, float]:
-        """Proximal iterations until w stops moving; returns (ok, Newton iterations, mu)."""
-        p = self.problem
-        total, moves = 0, []
-        tol = PROXIMAL_TOL * max(np.linalg.norm(self.x.array), 1.0)
-        try:
-            for _ in range(PROXIMAL_ITERATIONS):
-                p.anchor.array[:] = self.x.array
-                p.mu = mu
-                ok, n = self.solve_at(lam)
-                total += n
-                if not ok:
-                    self.x.array[:] = p.anchor.array
-                    mu *= PROXIMAL_MU_UP
-                    moves.clear()
-                    if mu > PROXIMAL_MU_CAP * diag_mean:
-                        return False, total, mu
-                    continue
-                move = np.linalg.norm(self.x.array - p.anchor.array)
-                moves.append(move)
-                q = moves[-1] / moves[-2] if len(moves) > 1 and moves[-2] > 0 else 0.0
-                remaining = move * q / (1.0 - q) if 0.0 < q < 1.0 else move
-                if move < tol and remaining < 10 * tol:
-                    break
-                steady = len(moves) > AITKEN_WINDOW and mu == floor and 0.5 < q < 0.999 and all(
-                    abs(moves[-k] / moves[-k - 1] - q) < 0.01 for k in range(2, AITKEN_WINDOW))
-                if steady:            # Aitken: jump ahead along the creeping direction
-                    self.x.array[:] += (self.x.array - p.anchor.array) * (q / (1.0 - q))
-                    moves.clear()
-                mu = max(mu * (PROXIMAL_MU_DOWN_FAST if n <= 3 else PROXIMAL_MU_DOWN), floor)
-        finally:
-            p.mu = 0.0
-        return True, total, mu
 
     def internal_force(self) -> PETSc.Vec:
         """dU/dw at the current state, no Dirichlet rows applied (reactions included)."""
@@ -342,8 +269,8 @@ class Continuation:
         phi *= self.opts["branch_perturbation"] / disp
         origin = self.x.array.copy()
         # plain Newton from two amplitudes first, the proximal iteration last
-        proximal = lambda lam: self._proximal(lam, curvature=vals[0])  # noqa: E731
-        attempts = [(a, self.solve_at) for a in (1.0, 10.0)] + [(1.0, proximal)]
+        damped = lambda lam: proximal(self, lam, curvature=vals[0])  # noqa: E731
+        attempts = [(a, self.solve_at) for a in (1.0, 10.0)] + [(1.0, damped)]
         for amplitude, solve in attempts:
             for sign in (1.0, -1.0):
                 self.x.array[:] = origin + sign * amplitude * phi
@@ -422,7 +349,7 @@ class Continuation:
         """Plain Newton failed at the smallest step: the proximal iteration, or stop."""
         ok, n, how = False, 0, "newton"
         if self.opts["stabilisation"] == "proximal":
-            ok, n = self._proximal(target)
+            ok, n = proximal(self, target)
             how = "proximal"
             # plain Newton found no equilibrium near the path even at the minimum step: if
             # the proximal one did, the path jumped (a snap)
@@ -469,8 +396,11 @@ class Continuation:
                 near = crit + (state.load - crit) * CRITICAL_OFFSET
                 self.x.array[:] = x_conv
                 if self.solve_at(near)[0]:
-                    ctrl.set(abs(near - lam))
-                    state = self.certify(near, n, ctrl.step, how)
+                    # the next step goes on from here; a critical point right at the last
+                    # state must not shrink it below the smallest step (it would never grow
+                    # back with solver.grow = 1, and reach a zero step)
+                    ctrl.set(max(abs(near - lam), ctrl.min_step * ctrl.total))
+                    state = self.certify(near, n, abs(near - lam), how)
                 else:
                     self.x.array[:] = x_conv
                     self.solve_at(state.load)

@@ -143,7 +143,7 @@ def test_a_rigid_and_a_soft_inclusion(runs, tmp_path):
     its own (the fibers hold it back: by 7e-6 in strain here, for a disk of modulus
     1e2 EA / L_f^2) and the run recovers to the reference."""
     from fenics_fiber import scene
-    from fenics_fiber.experiment.network_program import NetworkModel
+    from fenics_fiber.model.network import NetworkModel
     from fenics_fiber.network.files import load_network
     out = tmp_path / "mixed"
     doc = run(out, "inclusion.models=['rigid', 'compliant']",

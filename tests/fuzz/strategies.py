@@ -1,4 +1,4 @@
-"""Hypothesis strategies built from the scene schema (fenics_fiber.scene.SCHEMA): every key's
+"""Hypothesis strategies built from the scene schema (fenics_fiber.scene_schema.SCHEMA): every key's
 range and choices, so a new key is fuzzed without a new test.
 
 - `valid_value(key)`: a value the schema accepts, drawn from the key's `domain` (log-uniform
@@ -17,7 +17,7 @@ import math
 
 from hypothesis import strategies as st
 
-from fenics_fiber.scene import LEVEL_DECIMALS, PROBE_STATES, SCHEMA, Field
+from fenics_fiber.scene_schema import LEVEL_DECIMALS, PROBE_STATES, SCHEMA, Field
 
 KEYS = {f"{sec}.{k}": f for sec, fields in SCHEMA.items() for k, f in fields.items()}
 

@@ -4,7 +4,7 @@ import pytest
 from conftest import SCENES
 
 from fenics_fiber import scene
-from fenics_fiber.experiment.single_beam import BeamModel
+from fenics_fiber.model.beam_scene import BeamModel
 from fenics_fiber.solver.continuation import Continuation
 from fenics_fiber.verification.elastica import timoshenko_tip_deflection
 

@@ -147,14 +147,18 @@ def test_a_signal_during_the_eigen_solve_is_delivered_after_it(monkeypatch, sign
         solve(self, pc, x, y)
 
     monkeypatch.setattr(_FactorSolve, "apply", signalled)
-    previous = signal.signal(signal.SIGTERM, cli._terminate)
+    # the command line's handlers (a background job may have been started with SIGINT ignored)
+    previous = {signal.SIGINT: signal.signal(signal.SIGINT, signal.default_int_handler),
+                signal.SIGTERM: signal.signal(signal.SIGTERM, cli._terminate)}
     try:
         with pytest.raises(interrupt):
             tf.lowest(1)
+        assert len(calls) > 3                       # raised after the solve, not inside it
+        assert signal.getsignal(signal.SIGINT) is signal.default_int_handler    # restored
+        assert signal.getsignal(signal.SIGTERM) is cli._terminate
     finally:
-        signal.signal(signal.SIGTERM, previous)
-    assert len(calls) > 3                           # raised after the solve, not inside it
-    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+        for signum, handler in previous.items():
+            signal.signal(signum, handler)
     monkeypatch.setattr(_FactorSolve, "apply", solve)
     vals, _ = tf.lowest(1)                          # the factorisation is still usable
     assert vals[0] == pytest.approx(exact_eigenvalues(-1e-3)[0], rel=1e-9)

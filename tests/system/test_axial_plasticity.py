@@ -16,7 +16,7 @@ from mpi4py import MPI
 
 from fenics_fiber import compat
 from fenics_fiber import scene as scenes
-from fenics_fiber.experiment.single_beam import BeamModel
+from fenics_fiber.model.beam_scene import BeamModel
 from fenics_fiber.solver.continuation import Continuation
 
 P, EPS_Y, H = 0.02, 0.01, 0.2

@@ -15,7 +15,7 @@ import pytest
 from mpi4py import MPI
 
 from fenics_fiber import scene as scenes
-from fenics_fiber.experiment.single_beam import BeamModel
+from fenics_fiber.model.beam_scene import BeamModel
 from fenics_fiber.solver.continuation import Continuation
 from fenics_fiber.solver.records import ContinuationError
 
