@@ -1,7 +1,7 @@
 """Demo: the large-deflection cantilever (PL^2/EI = 10), solved, written to XDMF and rendered.
 
-Runs `fenics-fiber run scenes/cantilever.toml --set load.alpha=10`, then reads the XDMF time
-series back with pyvista and draws every accepted load step's deformed beam off-screen into
+Runs scenes/cantilever.toml with load.alpha = 10 through the Python API (fenics_fiber.run),
+then reads the XDMF time series back with pyvista and draws every accepted load step's deformed beam off-screen into
 OUT/cantilever.png (colour: axial force). Usage: python demos/render_beam.py --out DIR
 """
 import argparse
@@ -49,15 +49,15 @@ def main():
         render(Path(args.render) / "beam.xdmf", Path(args.render) / "cantilever.png")
         return
     out = Path(args.out)
-    from fenics_fiber.cli import main as cli
-    status = cli(["run", str(ROOT / "scenes" / "cantilever.toml"), "--set", "load.alpha=10",
-                  "--out", str(out)])
-    if status:
-        raise SystemExit(status)
+    import fenics_fiber as ff
+    r = ff.run(ff.load_scene(ROOT / "scenes" / "cantilever.toml", {"load.alpha": 10}), out)
+    if r.error:
+        raise SystemExit(f"render_beam: the run stopped: {r.error['message']}")
     # render in a fresh process: VTK's wheel and the FEniCSx stack crash when loaded together
     subprocess.run([sys.executable, __file__, "--render", str(out)], check=True)
     print(f"wrote {out / 'cantilever.png'}")
 
 
 if __name__ == "__main__":
-    main()
+    from fenics_fiber.cli import report_errors
+    sys.exit(report_errors(main, "render_beam"))

@@ -2,11 +2,10 @@
 eps_r and after recovery, fibers coloured by their excess length (buckling).
 
 Reads RUN/xdmf/contraction.xdmf and RUN/xdmf/recovery_<level>.xdmf of a finished
-`fenics-fiber run scenes/paper.toml` (runs one into RUN if it is missing) and writes
+run of scenes/paper.toml (runs one into RUN with fenics_fiber.run if it is missing) and writes
 RUN/network_<level>.png. Usage: python demos/render_network.py RUN [--level 0.6]
 """
 import argparse
-import subprocess
 import sys
 from pathlib import Path
 
@@ -65,11 +64,12 @@ def main():
     args = ap.parse_args()
     run = Path(args.run)
     if not (run / "xdmf" / f"recovery_{args.level:.4f}.xdmf").exists():
-        subprocess.run([sys.executable, "-m", "fenics_fiber.cli", "run",
-                        str(ROOT / "scenes" / "paper.toml"), "--set",
-                        f"load.levels=[{args.level}]", "--out", str(run)], check=True)
+        import fenics_fiber as ff
+        ff.run(ff.load_scene(ROOT / "scenes" / "paper.toml", {"load.levels": [args.level]}),
+               run, progress=print)
     print(f"wrote {render(run, args.level)}")
 
 
 if __name__ == "__main__":
-    main()
+    from fenics_fiber.cli import report_errors
+    sys.exit(report_errors(main, "render_network"))

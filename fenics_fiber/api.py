@@ -17,13 +17,22 @@ from fenics_fiber.errors import FenicsFiberError
 from fenics_fiber.experiment.run_recipe import execute, quiet
 from fenics_fiber.io.lock import OutputLock
 from fenics_fiber.io.run_files import Run, open_run
-from fenics_fiber.io.study_files import Study, StudyError, open_study, read_study
+from fenics_fiber.io.study_files import Study, open_study, read_study
 from fenics_fiber.scene import SceneError
 from fenics_fiber.typed_scene import Scene
 
 
 class OutputError(FenicsFiberError, RuntimeError):
     """The output directory cannot be used; str() is one line naming it."""
+
+
+class RanksError(FenicsFiberError, RuntimeError):
+    """A command started on more MPI ranks than it can use; str() is one line."""
+
+
+class RankStopped(FenicsFiberError, RuntimeError):
+    """Raised on the other ranks when rank 0 refused the work (rank 0 raises, and reports,
+    the error itself); str() is rank 0's line."""
 
 
 def load_scene(path: str | Path, overrides=()) -> Scene:
@@ -65,15 +74,47 @@ def run(scene: Scene | str | Path, out: str | Path, *, comm=None, progress=None,
     and return it read back. A rerun into the same directory resumes and reuses finished
     branches. progress(line): each branch of a network run; step_progress(line): each
     accepted state. A run that could not pass a load level is still returned, with
-    `run.error` set and every converged state kept. comm: one rank (default COMM_WORLD, which
-    must then have one rank)."""
+    `run.error` set and every converged state kept. comm (default COMM_WORLD): a network's
+    recoveries are spread over its ranks (the same numbers as on one rank); a single beam
+    needs one rank. Every rank returns the run."""
     scene = scene if isinstance(scene, Scene) else load_scene(scene)
     from mpi4py import MPI
     comm = comm if comm is not None else MPI.COMM_WORLD
+    if comm.size > 1 and scene.geometry.type != "network":
+        raise RanksError(f"a single beam is solved on one MPI rank, not {comm.size}; run it "
+                         "without mpirun")
+    with ExitStack() as held:       # rank 0 holds the directory; every rank stops on a refusal
+        _on_rank0(comm, lambda: held.enter_context(_claimed(scene, out, comm.size)))
+        execute(scene, Path(out), comm, progress or (lambda line: None), step_progress)
+    comm.Barrier()
+    return open_run(out)
+
+
+@contextmanager
+def _claimed(scene: Scene, out, ranks: int):
+    """`out` made, held, and checked against the memory and disk budget (with a model on
+    each of `ranks` ranks)."""
+    from fenics_fiber.experiment import budget
     out_dir = output_dir(out)
     with holding(out_dir):
-        execute(scene, out_dir, comm, progress or (lambda line: None), step_progress)
-    return open_run(out_dir)
+        budget.check(scene.to_dict(), out_dir, parallel=ranks)
+        yield
+
+
+def _on_rank0(comm, check):
+    """check() on rank 0; a FenicsFiberError there is raised on rank 0 as it is and on the
+    other ranks as RankStopped with the same line, so that every rank stops."""
+    problem = None
+    if comm.rank == 0:
+        try:
+            check()
+        except FenicsFiberError as err:
+            problem = err
+    line = comm.bcast(None if problem is None else str(problem), root=0)
+    if problem is not None:
+        raise problem
+    if line is not None:
+        raise RankStopped(line)
 
 
 def study(scene: Scene | str | Path, out: str | Path, *, comm=None, progress=None,
@@ -81,8 +122,9 @@ def study(scene: Scene | str | Path, out: str | Path, *, comm=None, progress=Non
     """The scene's seeds (study.seeds) spread over the ranks of `comm` (default
     COMM_WORLD), each network into out/seed_N, then out/study.json; returns the study read
     back, on every rank. A rerun skips finished seeds; metrics_only: solve nothing, recompute
-    the metrics of finished seeds. StudyError (the same one line on every rank) when the
-    study cannot start; a seed that fails is recorded in study.json, the others still run."""
+    the metrics of finished seeds. When the study cannot start, rank 0 raises the one-line
+    error and the others RankStopped; a seed that fails is recorded in study.json, the others
+    still run."""
     scene = scene if isinstance(scene, Scene) else load_scene(scene)
     if scene.geometry.type != "network":
         raise SceneError("geometry.type", "a study needs geometry.type = 'network'",
@@ -92,17 +134,11 @@ def study(scene: Scene | str | Path, out: str | Path, *, comm=None, progress=Non
     from fenics_fiber.experiment.study import run_study
     comm = comm if comm is not None else MPI.COMM_WORLD
     with ExitStack() as held:      # rank 0 holds the directory for the whole study
-        problem = None
-        if comm.rank == 0:         # one rank checks, every rank stops on what it found
-            try:
-                out_dir = output_dir(out)
-                held.enter_context(holding(out_dir))
-                _check_study(scene, out_dir, comm, metrics_only)
-            except FenicsFiberError as err:
-                problem = str(err)
-        problem = comm.bcast(problem, root=0)
-        if problem is not None:
-            raise StudyError(problem)
+        def claim():
+            out_dir = output_dir(out)
+            held.enter_context(holding(out_dir))
+            _check_study(scene, out_dir, comm, metrics_only)
+        _on_rank0(comm, claim)
         quiet()
         run_study(scene.to_dict(), scene.file, list(scene.overrides), Path(out), comm,
                   progress or (lambda line: None), metrics_only)

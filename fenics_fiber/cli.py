@@ -18,7 +18,6 @@ from fenics_fiber import api
 from fenics_fiber.version import __version__
 from fenics_fiber.errors import FenicsFiberError
 from fenics_fiber.io.files import DamagedFile
-from fenics_fiber.io.study_files import StudyError
 from fenics_fiber.scene import SceneError
 
 
@@ -58,24 +57,19 @@ def _parser() -> argparse.ArgumentParser:
     return p
 
 
-class RanksError(FenicsFiberError, RuntimeError):
-    """A command started on more MPI ranks than it can use; str() is one line."""
-
-
 def run_command(scene_path: str, overrides: list[str], out: str) -> int:
     """`fenics-fiber run`: one scene into DIR (results.json, states, XDMF; a network run also
-    metrics.json); exit 0, or 3 when a load could not be passed."""
+    metrics.json); exit 0, or 3 when a load could not be passed. Under `mpirun -n K` a
+    network's recoveries are spread over the ranks."""
     scene = api.load_scene(scene_path, overrides)     # bad input fails before MPI starts
-    from mpi4py import MPI
-    if MPI.COMM_WORLD.size > 1:             # one line from rank 0, the others stop quietly
-        if MPI.COMM_WORLD.rank == 0:
-            raise RanksError(f"fenics-fiber run solves one scene on one MPI rank, not "
-                              f"{MPI.COMM_WORLD.size} (a mesh is not partitioned over ranks "
-                              f"yet); run it without mpirun, or use `mpirun -n K fenics-fiber "
-                              f"study` to spread networks over ranks")
+    r = _from_rank0(lambda: api.run(
+        scene, out, progress=lambda line: print(line, flush=True),
+        step_progress=lambda line: print(line, file=sys.stderr, flush=True)))
+    if r is None:
         return 2
-    r = api.run(scene, out, progress=lambda line: print(line, flush=True),
-                step_progress=lambda line: print(line, file=sys.stderr, flush=True))
+    from mpi4py import MPI
+    if MPI.COMM_WORLD.rank != 0:
+        return 3 if r.error else 0
     if r.error:
         print(f"fenics-fiber: stopped: {r.error['message']}; converged states kept in "
               f"{r.directory / 'results.json'}", file=sys.stderr)
@@ -84,6 +78,18 @@ def run_command(scene_path: str, overrides: list[str], out: str) -> int:
           f"{r.solver['newton_iterations']} Newton iterations, final state "
           f"{'stable' if r.states[-1].stable else 'NOT certified stable'}; wrote {r.directory}")
     return 0
+
+
+def _from_rank0(action):
+    """action()'s value; a one-line error is reported by rank 0 only (the other ranks stop
+    quietly: None)."""
+    try:
+        return action()
+    except FenicsFiberError:
+        from mpi4py import MPI
+        if MPI.COMM_WORLD.rank == 0:
+            raise
+        return None
 
 
 def network_command(scene_path: str, overrides: list[str], out: str, mesh: bool,
@@ -141,16 +147,12 @@ def study_command(scene_path: str, overrides: list[str], out: str,
     """`fenics-fiber study`: the seeds of a scene on the MPI ranks, then study.json; exit 3 when a
     seed failed."""
     scene = api.load_scene(scene_path, overrides)
-    from mpi4py import MPI
-    rank = MPI.COMM_WORLD.rank
-    try:
-        st = api.study(scene, out, progress=lambda line: print(line, flush=True),
-                       metrics_only=metrics_only)
-    except StudyError:
-        if rank == 0:                      # one line, from rank 0
-            raise
+    st = _from_rank0(lambda: api.study(scene, out, progress=lambda line: print(line, flush=True),
+                                       metrics_only=metrics_only))
+    if st is None:
         return 2
-    if rank != 0:
+    from mpi4py import MPI
+    if MPI.COMM_WORLD.rank != 0:
         return 0
     doc = st.document
     failed = [s for s, r in doc["seeds"].items() if r["status"] != "complete"]
@@ -246,6 +248,12 @@ def _stopped(line: str, code: int) -> int:
     job: a rank blocked in a collective (waiting for this one) cannot run Python's signal
     handler, and a rank that finalised while it waits would wait for ever."""
     print(line, file=sys.stderr, flush=True)
+    return _end_other_ranks(code)
+
+
+def _end_other_ranks(code: int) -> int:
+    """Under MPI with other ranks, abort the job with `code` (they may wait for this rank in
+    a collective for ever); `code` otherwise."""
     mpi = sys.modules.get("mpi4py.MPI")
     if mpi is not None and mpi.Is_initialized() and not mpi.Is_finalized() \
             and mpi.COMM_WORLD.size > 1:
@@ -267,7 +275,7 @@ def _internal_error(prog: str, err: Exception) -> int:
     first = (str(err).splitlines() or [""])[0][:200]
     print(f"{prog}: internal error: {type(err).__name__}: {first} (a defect of fenics-fiber, "
           f"please report it; {where})", file=sys.stderr, flush=True)
-    return 1
+    return _end_other_ranks(1)
 
 
 def _error(prog: str, message: str, code: int = 2) -> int:

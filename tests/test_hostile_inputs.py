@@ -348,7 +348,7 @@ def test_bad_network_file(tmp_path, content, words):
     assert not (out / "run.json").exists()
 
 
-def test_run_on_several_mpi_ranks_is_one_line_not_a_traceback(tmp_path):
+def test_a_beam_on_several_mpi_ranks_is_one_line_not_a_traceback(tmp_path):
     p = subprocess.run([shutil.which("mpirun"), "--allow-run-as-root", "--oversubscribe", "-n",
                         "2", sys.executable, "-m", "fenics_fiber.cli", "run",
                         str(SCENES / "cantilever.toml"), "--out", str(tmp_path / "o")],

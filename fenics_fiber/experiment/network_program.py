@@ -76,18 +76,25 @@ class NetworkProgram:
     """Contraction through all levels, then recovery from each, into one run directory."""
 
     def __init__(self, scene: dict, out: Path, comm=MPI.COMM_WORLD, progress=print,
-                 step_progress=None):
+                 step_progress=None, writer: bool = True):
+        """writer: this process claims DIR and writes its run files (run.json, the network,
+        fibers.npz); False for the other ranks of a run on several, which only solve
+        branches into the claimed DIR."""
         self.scene, self.out, self.progress = scene, Path(out), progress
         self.t_start = time.perf_counter()
         self.levels = sorted(scene["load"]["levels"])
         # a bad network fails before DIR is claimed
         self.model = NetworkModel(scene, comm, warn=progress)
         self.store = BranchStore(self.out, run_identity(scene), scene, progress)
-        self.store.claim()
-        save_network(self.model.net, self.out / "network.geom.json", scene["network"])
-        if scene["output"]["xdmf"]:
-            (self.out / "xdmf").mkdir(exist_ok=True)
-        self.files = {"fibers.npz": self.model.save_fibers(self.out / "fibers.npz")}
+        self.files = {}
+        if writer:
+            self.store.claim()
+            save_network(self.model.net, self.out / "network.geom.json", scene["network"])
+            if scene["output"]["xdmf"]:
+                (self.out / "xdmf").mkdir(exist_ok=True)
+            self.files = {"fibers.npz": self.model.save_fibers(self.out / "fibers.npz")}
+        else:
+            self.store.invocation = {"computed": [], "resumed": [], "reused": []}
         self.recorder = StateRecorder(self.model, self.store,
                                       step_progress or (lambda line: None))
         t0 = time.perf_counter()
@@ -198,9 +205,7 @@ class NetworkProgram:
         if self.scene["solver"]["path"] == "dynamic":
             return run_dynamic(self)
         model = self.model
-        self.progress(f"{network_label(self.scene)}: "
-                      f"{len(model.net.segments)} segments, {len(model.net.attachment)} "
-                      f"attachment nodes, {model.forms.V.dofmap.index_map.size_global * 3} dofs")
+        self.announce()
         program = self.scene["load"]["program"]
         if program == "train_sweep":
             records = train_sweep(self)
@@ -217,6 +222,13 @@ class NetworkProgram:
         probes = self.probes(records) if self.scene["probe"]["enabled"] else None
         doc = self._document(records, summary, effects(model))
         return doc if probes is None else doc | {"probes": probes}
+
+    def announce(self):
+        """The run's first line: the network and its size."""
+        model = self.model
+        self.progress(f"{network_label(self.scene)}: "
+                      f"{len(model.net.segments)} segments, {len(model.net.attachment)} "
+                      f"attachment nodes, {model.forms.V.dofmap.index_map.size_global * 3} dofs")
 
     def probes(self, records: list) -> list[dict]:
         """Probe stiffness (experiment/probe.py) of the states of probe.at, in the order
@@ -305,8 +317,59 @@ def _level_summary(r: dict) -> dict:
 
 
 def run(scene: dict, out: Path, comm=MPI.COMM_WORLD, progress=print,
-        step_progress=None) -> dict:
-    """Contraction through all levels, then recovery from each; returns the results document.
+        step_progress=None) -> dict | None:
+    """Contraction through all levels, then recovery from each; returns the results document
+    (on rank 0 of `comm`; None on the others). Each rank solves whole branches on its own
+    (a model per rank, on MPI.COMM_SELF): on several ranks the recoveries are tasks that free
+    ranks take, longest first, and rank 0 then assembles the run from the branch records, as
+    a resumed run reuses them (the same numbers as one rank, bitwise on one machine).
 
     progress(line) reports each branch; step_progress(line), if given, each accepted state."""
-    return NetworkProgram(scene, out, comm, progress, step_progress).run()
+    if comm.size == 1:
+        return NetworkProgram(scene, out, comm, progress, step_progress).run()
+    return _run_on_ranks(scene, Path(out), comm, progress, step_progress)
+
+
+def parallel_branches(scene: dict) -> bool:
+    """Whether the program's branches can be spread over ranks: the contraction through
+    every level, then independent recoveries (the static path, inclusions together)."""
+    load = scene["load"]
+    return (scene["solver"]["path"] == "static" and load["recovery"]
+            and load["program"] == "contraction_recovery"
+            and (load["contract_order"], load["recover_order"]) == ("together", "together"))
+
+
+def _run_on_ranks(scene: dict, out: Path, comm, progress, step_progress) -> dict | None:
+    """Rank 0 claims DIR and contracts; then every rank takes recoveries (tasks.run_tasks);
+    then rank 0 runs the program again, which reuses every branch, for the document."""
+    from fenics_fiber.experiment.tasks import Task, run_tasks
+    rank = comm.rank
+    say = progress if rank == 0 else (lambda line: progress(f"[rank {rank}] {line.strip()}"))
+    prog = NetworkProgram(scene, out, MPI.COMM_SELF, say, step_progress if rank == 0 else None,
+                          writer=rank == 0)
+    contraction = None
+    if rank == 0 and parallel_branches(scene):
+        prog.announce()
+        say(f"  the recoveries as tasks on {comm.size} ranks")
+        contraction = prog.contract()
+    contraction = comm.bcast(contraction, root=0)
+    if contraction is not None:
+        # the expected cost of a recovery grows with its level (measured: 0.3-18.5 s for
+        # 4-60% on the paper scene); a finished one is reused at no cost
+        tasks = [Task(f"recovery_{level:.{LEVEL_DECIMALS}f}", level) for level in prog.levels]
+        levels = {t.name: level for t, level in zip(tasks, prog.levels)}
+        done = run_tasks(comm, tasks, lambda t: prog.recover(levels[t.name], contraction))
+        computed = comm.gather([t.name for t, _ in done] if rank else [], root=0)
+    comm.Barrier()
+    if rank != 0:
+        return None
+    if contraction is not None:          # the document from the records: every branch reused
+        prog.progress = lambda line: None
+    doc = prog.run()
+    if contraction is not None:         # the recoveries the other ranks computed
+        inv = prog.store.invocation
+        others = [name for names in computed for name in names]
+        inv["computed"] += others
+        inv["reused"] = [n for n in inv["reused"] if n not in inv["computed"]]
+        prog.store.finish(doc["timing"]["total"])
+    return doc

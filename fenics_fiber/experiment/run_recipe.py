@@ -9,20 +9,22 @@ from pathlib import Path
 from fenics_fiber.typed_scene import Scene
 
 
-def execute(scene: Scene, out_dir: Path, comm, progress, step_progress=None) -> dict:
-    """The one recipe of a run (the caller holds `out_dir`): check the disk budget, solve,
-    write results.json, and for a network its metrics.json; returns results.json's content."""
-    from fenics_fiber.experiment import budget
+def execute(scene: Scene, out_dir: Path, comm, progress, step_progress=None) -> dict | None:
+    """The one recipe of a run (the caller holds `out_dir` and has checked the budget):
+    solve, write results.json, and for a network its metrics.json; returns results.json's
+    content. On several ranks (a network's branches as tasks) every rank solves and rank 0
+    writes; the others return None."""
     from fenics_fiber.io.files import write_json
     from fenics_fiber.io.results import results_document
     resolved = scene.to_dict()
-    budget.check(resolved, out_dir)
     quiet()
     t0 = time.perf_counter()
     if resolved["geometry"]["type"] == "network":
         from fenics_fiber.experiment import network_program
         result = network_program.run(resolved, out_dir, comm, progress=progress,
                                      step_progress=step_progress)
+        if result is None:
+            return None
     else:
         from fenics_fiber.experiment import single_beam
         result = single_beam.run(resolved, out_dir, comm)

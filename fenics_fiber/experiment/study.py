@@ -1,7 +1,8 @@
 """The ensemble: seeds x levels of the paper's experiment, spread over MPI ranks.
 
-`mpirun -n K fenics-fiber study SCENE --out DIR`: rank r runs the seeds study.seeds[r::K],
-each network on its own communicator (MPI.COMM_SELF) into DIR/seed_N/ (results.json,
+`mpirun -n K fenics-fiber study SCENE --out DIR`: each seed is a task that the next free rank
+takes (experiment.tasks, the longest expected first), each network on its own communicator
+(MPI.COMM_SELF) into DIR/seed_N/ (results.json,
 metrics.json, states/); then rank 0 writes DIR/study.json, the mean and standard error over
 seeds of every metric (format STUDY_FORMAT, described in docs/metrics.md). A rerun skips
 finished seeds and, inside an unfinished one, finished branches; a seed that fails is reported
@@ -22,6 +23,7 @@ from mpi4py import MPI
 
 from fenics_fiber.analysis.run_metrics import evaluate_run
 from fenics_fiber.experiment.run_recipe import execute
+from fenics_fiber.experiment.tasks import Task, run_tasks
 from fenics_fiber.io.files import DamagedFile, read_json, verify, write_json
 from fenics_fiber.io.study_files import STUDY_FORMAT
 from fenics_fiber.scene import run_identity
@@ -92,17 +94,20 @@ def run_study(scene: dict, scene_file: str, overrides: list, out: Path,
         out.mkdir(parents=True, exist_ok=True)
     comm.Barrier()
     t0 = time.perf_counter()
-    mine = []
-    for seed in seeds[rank::size]:
-        run_dir = out / f"seed_{seed}"
+
+    def one(task):
+        seed = int(task.name.split("_")[1])
         try:
-            mine.append(run_one(seed_scene(scene, seed), scene_file, overrides, run_dir,
-                                lambda line: progress(f"[rank {rank}] {line}"), metrics_only))
+            return run_one(seed_scene(scene, seed), scene_file, overrides, out / f"seed_{seed}",
+                           lambda line: progress(f"[rank {rank}] {line}"), metrics_only)
         except Exception as err:    # noqa: BLE001 - one seed's crash must not stop the others
             progress(f"[rank {rank}] seed {seed}: FAILED: {err}")
-            mine.append({"seed": seed, "status": "failed",
-                         "error": {"message": f"{type(err).__name__}: {err}",
-                                   "traceback": traceback.format_exc()}})
+            return {"seed": seed, "status": "failed",
+                    "error": {"message": f"{type(err).__name__}: {err}",
+                              "traceback": traceback.format_exc()}}
+    # each seed is a task that the next free rank takes, the longest expected first
+    mine = [r for _, r in run_tasks(comm, [Task(f"seed_{s}", _expected_cost(out, s))
+                                           for s in seeds], one)]
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024       # KiB -> MiB
     reports = comm.gather({"rank": rank, "seeds": mine, "wall_s": time.perf_counter() - t0,
                            "peak_rss_mib": peak}, root=0)
@@ -121,6 +126,16 @@ def run_study(scene: dict, scene_file: str, overrides: list, out: Path,
                      "peak_rss_mib": max(i["peak_rss_mib"] for i in doc["invocations"])}
     write_json(out / "study.json", doc)
     return doc
+
+
+def _expected_cost(out: Path, seed: int) -> float:
+    """A seed's expected wall time: its last solve's, read from an earlier results.json (its
+    time on resume, when only part of it is left, is at most that), else 1 (all alike)."""
+    try:
+        return float(read_json(out / f"seed_{seed}" / "results.json", "results")
+                     ["timing"]["total"])
+    except (DamagedFile, KeyError, TypeError, ValueError):
+        return 1.0
 
 
 def _earlier_invocations(out: Path) -> list:

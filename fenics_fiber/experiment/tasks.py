@@ -1,0 +1,84 @@
+"""Tasks over MPI ranks, dynamically: every rank takes the next task from one shared list as
+soon as it is free, the longest expected first (greedy list scheduling, LPT order).
+
+The list is ordered once, the same on every rank; a shared counter (an MPI window on rank 0,
+incremented with an atomic fetch-and-add) hands out its indices, so no rank is a dedicated
+master and a rank that is busy in a solve delays no other. The policy itself (`longest_first`,
+`simulate`) needs no MPI and no dolfinx.
+"""
+from __future__ import annotations
+
+import heapq
+from dataclasses import dataclass
+from typing import Callable, Sequence
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class Task:
+    """One unit of work: `name` identifies it (a branch name), `cost` is its expected wall
+    time in any consistent unit (only the order matters to the policy)."""
+    name: str
+    cost: float
+
+
+def longest_first(tasks: Sequence[Task]) -> list[Task]:
+    """The order in which free ranks take tasks: longest expected first, ties by name (the
+    same order on every rank)."""
+    return sorted(tasks, key=lambda t: (-t.cost, t.name))
+
+
+def simulate(durations: Sequence[float], ranks: int) -> dict:
+    """The makespan of greedy list scheduling (each free rank takes the next task of
+    `durations`, in that order) on `ranks` ranks, with the lower bound
+    max(total / ranks, longest task) and the efficiency total / (ranks * makespan)."""
+    free = [0.0] * ranks
+    heapq.heapify(free)
+    for d in durations:
+        heapq.heappush(free, heapq.heappop(free) + d)
+    makespan = max(free) if durations else 0.0
+    total = float(sum(durations))
+    bound = max(total / ranks, max(durations, default=0.0))
+    return {"ranks": ranks, "makespan": makespan, "lower_bound": bound,
+            "efficiency": total / (ranks * makespan) if makespan > 0 else 1.0}
+
+
+class SharedCounter:
+    """A counter all ranks of `comm` increment atomically (MPI one-sided fetch-and-add on a
+    window held by rank 0); collective to create and to free."""
+
+    def __init__(self, comm):
+        from mpi4py import MPI
+        self._MPI = MPI
+        size = np.dtype("i8").itemsize
+        self.win = MPI.Win.Allocate(size if comm.rank == 0 else 0, size, comm=comm)
+        if comm.rank == 0:
+            np.frombuffer(self.win.tomemory(), dtype="i8")[0] = 0
+        comm.Barrier()
+
+    def next(self) -> int:
+        """The counter's value before this rank's increment."""
+        one, old = np.ones(1, dtype="i8"), np.zeros(1, dtype="i8")
+        self.win.Lock(0, self._MPI.LOCK_EXCLUSIVE)
+        self.win.Fetch_and_op(one, old, 0, 0, self._MPI.SUM)
+        self.win.Unlock(0)
+        return int(old[0])
+
+    def free(self):
+        """Release the window (collective)."""
+        self.win.Free()
+
+
+def run_tasks(comm, tasks: Sequence[Task], work: Callable[[Task], object]) -> list:
+    """Run `work(task)` for every task, each on whichever rank of `comm` is free first, in
+    longest-first order; returns the (task, result) pairs this rank ran. Collective."""
+    order = longest_first(tasks)
+    counter = SharedCounter(comm)
+    mine = []
+    try:
+        while (i := counter.next()) < len(order):
+            mine.append((order[i], work(order[i])))
+    finally:
+        counter.free()
+    return mine
