@@ -1,7 +1,9 @@
 """One network's program on 1 and K MPI ranks, its recoveries as tasks (the paper scene, seed
-1, all 13 levels, static path): wall time, speed-up, the tasks' measured times, the makespan
-the scheduling policy predicts from them (experiment/tasks.simulate) and whether every state
-is bitwise the serial run's. Prints a table, writes JSON.
+1, all 13 levels, static path): wall time and speed-up with Open MPI's default binding of a
+rank to a core and without binding, the recoveries' summed times on 1 and K ranks (what
+contention costs), the makespan the scheduling policy predicts from the serial times
+(experiment/tasks.simulate) and whether every state is bitwise the serial run's. Prints a
+table, writes JSON.
 Usage: python benchmarks/branch_ranks.py [--out DIR] [--seed 1] [--ranks 2]
 """
 import argparse
@@ -15,18 +17,19 @@ from pathlib import Path
 
 from fresh_output import fresh
 
-from fenics_fiber.experiment.tasks import longest_first, simulate, Task
+from fenics_fiber.experiment.tasks import Task, longest_first, simulate
 
 ROOT = Path(__file__).resolve().parent.parent
 
 
-def program(out: Path, seed: int, ranks: int) -> dict:
+def program(out: Path, seed: int, ranks: int, binding: str | None = None) -> dict:
     cmd = [sys.executable, "-m", "fenics_fiber.cli", "run", str(ROOT / "scenes/paper.toml"),
            "--set", "output.xdmf=false", "--set", f"network.seed={seed}",
            "--out", str(fresh(out))]
     if ranks > 1:
         cmd = [shutil.which("mpirun"), "-n", str(ranks)] + \
-            (["--allow-run-as-root"] if os.geteuid() == 0 else []) + cmd
+            (["--allow-run-as-root"] if os.geteuid() == 0 else []) + \
+            (["--bind-to", binding] if binding else []) + cmd
     t0 = time.perf_counter()
     subprocess.run(cmd, check=True, capture_output=True, text=True)
     wall = time.perf_counter() - t0
@@ -44,27 +47,36 @@ def main():
     args = ap.parse_args()
     base = Path(args.out) / "branch_ranks"
     serial = program(base / "serial", args.seed, 1)
-    parallel = program(base / f"ranks_{args.ranks}", args.seed, args.ranks)
     b = serial["branches"]
     recoveries = [Task(n, float(n.split("_")[1])) for n in b if n.startswith("recovery")]
     durations = [b[t.name] for t in longest_first(recoveries)]
     sim = simulate(durations, args.ranks)
-    row = {"seed": args.seed, "ranks": args.ranks, "serial_s": serial["wall_s"],
-           "parallel_s": parallel["wall_s"], "speedup": serial["wall_s"] / parallel["wall_s"],
-           "contraction_s": b["contraction"], "recoveries_s": sum(durations),
-           "longest_recovery_s": max(durations),
-           "predicted_recovery_makespan_s": sim["makespan"],
-           "recovery_lower_bound_s": sim["lower_bound"],
-           "bitwise_same_states": serial["states"] == parallel["states"]}
-    print(f"{'ranks':>5}{'serial [s]':>11}{'K ranks [s]':>12}{'speed-up':>9}"
-          f"{'contraction':>12}{'recoveries':>11}{'longest':>8}{'predicted':>10}"
+    rows = []
+    # Open MPI binds each rank to a core by default; --bind-to none leaves placement to the
+    # kernel (on this VM the faster of the two)
+    for binding in ("core", "none"):
+        parallel = program(base / f"ranks_{args.ranks}_{binding}", args.seed, args.ranks,
+                           binding)
+        rows.append({"seed": args.seed, "ranks": args.ranks, "binding": binding,
+                     "serial_s": serial["wall_s"], "parallel_s": parallel["wall_s"],
+                     "speedup": serial["wall_s"] / parallel["wall_s"],
+                     "contraction_s": b["contraction"], "recoveries_s": sum(durations),
+                     "recoveries_on_ranks_s": sum(v for k, v in parallel["branches"].items()
+                                                  if k.startswith("recovery")),
+                     "longest_recovery_s": max(durations),
+                     "predicted_recovery_makespan_s": sim["makespan"],
+                     "recovery_lower_bound_s": sim["lower_bound"],
+                     "bitwise_same_states": serial["states"] == parallel["states"]})
+    print(f"{'ranks':>5}{'binding':>8}{'serial [s]':>11}{'K ranks [s]':>12}{'speed-up':>9}"
+          f"{'contraction':>12}{'recov. 1 rank':>14}{'recov. K ranks':>15}{'predicted':>10}"
           f"{'bitwise':>8}")
-    print(f"{args.ranks:>5}{row['serial_s']:>11.1f}{row['parallel_s']:>12.1f}"
-          f"{row['speedup']:>9.2f}{row['contraction_s']:>12.1f}{row['recoveries_s']:>11.1f}"
-          f"{row['longest_recovery_s']:>8.1f}{row['predicted_recovery_makespan_s']:>10.1f}"
-          f"{str(row['bitwise_same_states']):>8}")
+    for r in rows:
+        print(f"{r['ranks']:>5}{r['binding']:>8}{r['serial_s']:>11.1f}{r['parallel_s']:>12.1f}"
+              f"{r['speedup']:>9.2f}{r['contraction_s']:>12.1f}{r['recoveries_s']:>14.1f}"
+              f"{r['recoveries_on_ranks_s']:>15.1f}{r['predicted_recovery_makespan_s']:>10.1f}"
+              f"{str(r['bitwise_same_states']):>8}")
     Path(args.out).mkdir(parents=True, exist_ok=True)
-    (Path(args.out) / "branch_ranks.json").write_text(json.dumps(row, indent=1))
+    (Path(args.out) / "branch_ranks.json").write_text(json.dumps(rows, indent=1))
 
 
 if __name__ == "__main__":
