@@ -17,6 +17,8 @@ from scipy.spatial import cKDTree
 NEWTON_ITERATIONS = 12
 ARC_FACTOR = 1.25     # samples per cell from 1.25 x its node polygon's length (>= the arc)
 SPACING = 0.1         # L_f: the largest distance of a cell's neighbouring samples
+MAX_SAMPLES = 20_000_000   # of one search (~1 GB of work arrays): 1.6e6 L_f of fibers in all,
+                           # beyond any network the budget admits (a diverged iterate)
 BASIS_BOUND = 1.25    # max over xi of sum_i |N_i(xi)|: a curve point moves <= this x its nodes
 
 
@@ -123,7 +125,12 @@ def _samples(nodes: np.ndarray):
     """Points along every curve at most SPACING apart: positions (n, 2), the first sample
     of each cell and each cell's count (the samples of cell c are first[c] ... +count-1, at
     xi from 0 to 1)."""
-    poly = np.hypot(*(nodes[:, 2] - nodes[:, 0]).T) + np.hypot(*(nodes[:, 1] - nodes[:, 2]).T)
+    with np.errstate(invalid="ignore", over="ignore"):     # not finite: refused below
+        poly = np.hypot(*(nodes[:, 2] - nodes[:, 0]).T) + np.hypot(*(nodes[:, 1] - nodes[:, 2]).T)
+        total = float(np.sum(ARC_FACTOR * poly / SPACING))
+    if not total <= MAX_SAMPLES:
+        raise OverflowError(f"the deformed fibers are {poly.sum():.3g} L_f long in all (not "
+                            "a state a contact search can serve)")
     counts = np.ceil(ARC_FACTOR * poly / SPACING).astype(np.int64) + 1
     owner = np.repeat(np.arange(len(nodes)), counts)
     first = np.concatenate([[0], np.cumsum(counts)[:-1]])

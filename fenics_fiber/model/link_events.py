@@ -22,6 +22,7 @@ import numpy as np
 from fenics_fiber.model.contact import NearPairs, closest_points, distance_bound, segments_distance
 from fenics_fiber.model.crosslinks import CrossLinks
 from fenics_fiber.model.joints import JointWelds
+from fenics_fiber.solver.records import ContinuationError
 
 LINK_MEASURES = ("links", "links_formed", "links_broken")
 REACH = 2.0     # x capture distance: pairs this close are candidates (a continuous excess)
@@ -174,7 +175,11 @@ class LinkEvents:
         w = cont.x.array_r
         best = (-math.inf, None, None)
         if self.formation is not None:
-            c = self.contacts(w)
+            try:
+                c = self.contacts(w)
+            except OverflowError as err:     # a diverged iterate that Newton accepted
+                raise ContinuationError(f"no contact search at this state: {err}",
+                                        cont.problem.lam, cont.lam) from None
             if len(c["distance"]):           # the closest pair, also when not yet within;
                 # equal distances (a segment end reaching a node of several segments) are
                 # ties to round-off, broken by the lowest pair (contacts are ordered by pair)

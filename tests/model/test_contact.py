@@ -105,3 +105,15 @@ def test_near_pairs_equal_a_new_search_as_cells_move():
         d = dense_distance(moved, expect[:40], k=101)
         assert (d <= reach + SPACING + 1e-12).all()
     assert 1 < near.builds < 12            # the list is kept while valid, rebuilt when not
+
+
+@pytest.mark.parametrize("scale", [1e12, np.inf, np.nan])
+def test_a_diverged_configuration_is_refused_not_sampled(scale):
+    """Cells stretched to 1e12 L_f (a diverged iterate that loose Newton tolerances accepted,
+    found by the fuzzing: 19 TiB of samples) or not finite: OverflowError naming the length,
+    before any allocation; the formation hook turns it into the branch's ContinuationError."""
+    nodes = random_cells(20, 5.0, seed=2)
+    nodes[3] *= scale
+    with pytest.raises(OverflowError, match="L_f long in all"):
+        NearPairs(lambda p: np.ones(len(p), bool))(nodes, 0.02)
+    NearPairs(lambda p: np.ones(len(p), bool))(random_cells(20, 5.0, seed=2), 0.02)   # fine

@@ -43,18 +43,3 @@ def test_failure_names_load_level_and_keeps_converged_states(tmp_path):
     assert all(s["certified"] for s in doc["states"])
     assert doc["stable"] is False or doc["states"][-1]["load"] < 1.0
 
-
-def test_a_critical_point_at_the_last_state_does_not_stall_the_steps(tmp_path):
-    """The fuzzing's scene (a compression column, solver.grow = 1, plasticity, unload) whose
-    critical point lies at the last state: the step once became the 3e-17 distance to it,
-    never grew back, reached 0 and divided by zero. Now every step stays far above
-    round-off and the run ends."""
-    sets = (ROOT / "tests/data/fuzz/critical-point-at-the-last-state.txt").read_text().split("\n")
-    args = sum((["--set", s] for s in sets if s), [])
-    p = subprocess.run([sys.executable, "-m", "fenics_fiber.cli", "run",
-                        str(SCENES / "cantilever.toml"), *args, "--out", str(tmp_path)],
-                       capture_output=True, text=True, cwd=ROOT, timeout=300)
-    assert p.returncode in (0, 3) and "internal error" not in p.stderr, p.stderr[-1000:]
-    doc = json.loads((tmp_path / "results.json").read_text())
-    assert doc["solver"]["critical_points"]             # it did pass critical points
-    assert min(s["step"] for s in doc["states"][1:]) > 1e-9

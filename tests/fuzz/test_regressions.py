@@ -1,0 +1,39 @@
+"""Scenes the fuzzing campaigns found failing, kept as they were drawn (tests/data/fuzz/):
+each now runs to exit 0 or 3 with its error in one line."""
+import json
+import subprocess
+import sys
+
+from conftest import ROOT, SCENES
+
+DATA = ROOT / "tests" / "data" / "fuzz"
+
+
+def run_drawn(name: str, base: str, out):
+    sets = [s for s in (DATA / f"{name}.txt").read_text().split("\n") if s]
+    p = subprocess.run([sys.executable, "-m", "fenics_fiber.cli", "run", str(SCENES / base),
+                        *sum((["--set", s] for s in sets), []), "--out", str(out)],
+                       capture_output=True, text=True, cwd=ROOT, timeout=300)
+    assert p.returncode in (0, 3) and "internal error" not in p.stderr, p.stderr[-1000:]
+    return p, json.loads((out / "results.json").read_text())
+
+
+def test_a_critical_point_at_the_last_state_does_not_stall_the_steps(tmp_path):
+    """A compression column, solver.grow = 1, plasticity, unload: its critical point lies at
+    the last state. The step once became the 3e-17 distance to it, never grew back, reached
+    0 and divided by zero. Now every step stays far above round-off and the run ends."""
+    _, doc = run_drawn("critical-point-at-the-last-state", "cantilever.toml", tmp_path)
+    assert doc["solver"]["critical_points"]             # it did pass critical points
+    assert min(s["step"] for s in doc["states"][1:]) > 1e-9
+
+
+def test_a_diverged_iterate_stops_the_branch_in_one_line(tmp_path):
+    """Formation with rtol = atol = 0.1 and links 7e9 times stiffer: Newton accepted an
+    iterate with fibers 2e11 L_f long, and the contact search asked for 19 TiB (out of
+    memory, exit 2). Now the branch stops there with its error ("no contact search at this
+    state", exit 3; on dolfinx 0.9 the same scene stops a step earlier, at a load Newton
+    cannot pass)."""
+    p, doc = run_drawn("diverged-iterate-in-the-contact-search", "paper.toml", tmp_path)
+    assert p.returncode == 3 and "out of memory" not in p.stderr
+    assert doc["error"]["message"] and doc["states"]
+    assert p.stderr.strip().splitlines()[-1].startswith("fenics-fiber: stopped: ")
