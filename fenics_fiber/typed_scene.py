@@ -46,16 +46,15 @@ class Scene:
         self._resolved = copy.deepcopy(resolved)
         self.file = str(file)
         self.overrides = tuple(overrides)
-        for name, cls in SECTIONS.items():
-            value = cls(**{k: _frozen(v) for k, v in self._resolved[name].items()})
-            if "." in name:
-                continue
-            object.__setattr__(self, name, value)
-        for group, cls in GROUPS.items():
-            parts = {n.split(".", 1)[1]: SECTIONS[n](**{k: _frozen(v) for k, v in
-                                                       self._resolved[n].items()})
-                     for n in SECTIONS if n.startswith(group + ".")}
-            object.__setattr__(self, group, cls(**parts))
+        sections = {name: cls(**{k: _frozen(v) for k, v in self._resolved[name].items()})
+                    for name, cls in SECTIONS.items()}
+        for name, value in sections.items():
+            if "." not in name:
+                object.__setattr__(self, name, value)
+        for group, cls in GROUPS.items():      # dotted sections: scene.mechanisms.plasticity
+            object.__setattr__(self, group, cls(**{n.split(".", 1)[1]: v for n, v in
+                                                   sections.items()
+                                                   if n.startswith(group + ".")}))
 
     @classmethod
     def from_file(cls, path: str | Path, overrides=()) -> Scene:
