@@ -45,7 +45,7 @@ class Resume:
     solver: dict
     wall_s: float
     marks_done: list
-    complete: bool            # every requested mark is done (nothing to compute)
+    complete: bool            # finished through every requested mark (nothing to compute)
     record: dict
 
 
@@ -135,7 +135,10 @@ class BranchStore:
         if not done:
             return None
         last = done[-1]
-        complete = len(done) == len(marks)
+        # every mark done is not yet finished: a run stopped between the last mark's record
+        # and the final one (status "partial") still owes the branch's end (its
+        # perturbation return, its status), so it is resumed at its last state
+        complete = len(done) == len(marks) and rec.get("status") == "complete"
         return Resume(states=rec["states"][:last["n_states"]], solver=last["solver"],
                       wall_s=last["wall_s"], marks_done=done, complete=complete, record=rec)
 

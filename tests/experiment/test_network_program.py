@@ -1,6 +1,7 @@
 """The contraction-recovery program on a small network (10 L_f): certified states, branching,
 resumability, and failure that stops only its own branch."""
 import json
+import shutil
 import subprocess
 import sys
 
@@ -10,6 +11,7 @@ from conftest import ROOT, SCENES
 
 from fenics_fiber import scene
 from fenics_fiber.experiment import network_program as network_run
+from fenics_fiber.io.files import read_json, write_json
 
 SMALL = ["network.domain_size=10", "network.seed=2", "output.xdmf=false"]
 
@@ -89,6 +91,29 @@ def test_rerun_skips_finished_branches(two_levels):
     again = network_run.run(s, out, progress=lines.append)
     assert sum("reused" in line for line in lines) == 3
     assert len(again["states"]) == len(r["states"])
+
+
+def test_a_run_stopped_after_a_branch_s_last_mark_finishes_that_branch(two_levels, tmp_path):
+    # killed between the record written at the last mark (status "partial") and the final
+    # one: the rerun finishes the branch (its status, its perturbation return) as one run
+    whole, out = two_levels
+    cut = tmp_path / "cut"
+    shutil.copytree(out, cut)
+    path = cut / "branches" / "recovery_0.3000.json"
+    rec = read_json(path)
+    assert rec["status"] == "complete" and rec["perturbation_return"] is not None
+    rec["status"] = "partial"
+    del rec["perturbation_return"], rec["checksum"]
+    write_json(path, rec)
+    s = scene.load(SCENES / "paper.toml", SMALL + ["load.levels=[0.1, 0.3]"])
+    lines = []
+    r = network_run.run(s, cut, progress=lines.append)
+    assert "  recovery_0.3000: resuming at eps_r = 0.0000" in lines
+    for key in ("recoveries", "effects"):
+        assert r[key] == whole[key]
+    assert [b["status"] for b in r["branches"]] == ["complete"] * 3
+    assert [{k: v for k, v in st.items() if k != "state_sha256"} for st in r["states"]] == \
+        [{k: v for k, v in st.items() if k != "state_sha256"} for st in whole["states"]]
 
 
 def test_failed_level_stops_only_its_branch(tmp_path):
