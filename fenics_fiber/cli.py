@@ -279,6 +279,7 @@ def _internal_error(prog: str, err: Exception) -> int:
 
 
 def _error(prog: str, message: str, code: int = 2) -> int:
+    message = " ".join(str(message).split())        # one line, whatever a library wrote
     print(f"{prog}: error: {message}", file=sys.stderr)
     return code
 

@@ -5,16 +5,46 @@ dolfinx version.
 """
 from __future__ import annotations
 
+import functools
+from pathlib import Path
+
 import dolfinx
 import dolfinx.fem
 import dolfinx.fem.petsc
 import dolfinx.io
+import dolfinx.jit
 import dolfinx.mesh
 import numpy as np
 import ufl
 
+from fenics_fiber import jit_cache, signals
+
 VERSION = tuple(int(p) for p in dolfinx.__version__.split(".")[:2])
 LEGACY = VERSION < (0, 7)  # 0.5.x API
+
+
+def jit_cache_dir() -> Path:
+    """Where FFCx keeps compiled forms and elements (XDG_CACHE_HOME/fenics by default)."""
+    options = dolfinx.jit.get_parameters() if LEGACY else dolfinx.jit.get_options()
+    return Path(options["cache_dir"])
+
+
+def _uninterrupted(compile_):
+    """dolfinx's JIT entry point with Ctrl-C, SIGTERM and alarms held while it compiles (a
+    fraction of a second): an interrupt raised inside FFCx would leave the cache entry
+    unfinished for the rest of this process (fenics_fiber.jit_cache)."""
+    @functools.wraps(compile_)
+    def compile_held(*args, **kwargs):
+        with signals.held():
+            return compile_(*args, **kwargs)
+    return compile_held
+
+
+# before any compile of this process: its lock on the JIT cache, stale entries removed; then
+# every compile (forms, expressions, elements: each release calls dolfinx.jit.ffcx_jit
+# through the module) held against interrupts
+jit_cache.hold(jit_cache_dir())
+dolfinx.jit.ffcx_jit = _uninterrupted(dolfinx.jit.ffcx_jit)
 
 
 def line_mesh(comm, points: np.ndarray, cells: np.ndarray):

@@ -17,7 +17,9 @@ from scipy.spatial import cKDTree
 NEWTON_ITERATIONS = 12
 ARC_FACTOR = 1.25     # samples per cell from 1.25 x its node polygon's length (>= the arc)
 SPACING = 0.1         # L_f: the largest distance of a cell's neighbouring samples
-MAX_SAMPLES = 20_000_000   # of one search (~1 GB of work arrays): 1.6e6 L_f of fibers in all,
+MAX_SAMPLES = 20_000_000   # samples, or pairs of samples compared, of one search (~1 GB of
+                           # work arrays): 1.6e6 L_f of fibers in all, or ~20x the pairs of the
+                           # paper's 60 L_f network with formation (4.7e5 measured at 40 L_f):
                            # beyond any network the budget admits (a diverged iterate)
 BASIS_BOUND = 1.25    # max over xi of sum_i |N_i(xi)|: a curve point moves <= this x its nodes
 
@@ -165,6 +167,9 @@ def closest_samples(nodes: np.ndarray, pairs: np.ndarray, reach: float, samples=
     samples, first, counts = _samples(nodes) if samples is None else samples
     ca, cb = counts[pairs[:, 0]], counts[pairs[:, 1]]
     sizes = ca * cb                                  # every sample pair of each cell pair
+    if not sizes.sum() <= MAX_SAMPLES:
+        raise OverflowError(f"{sizes.sum():.3g} pairs of fiber samples near each other (not "
+                            "a state a contact search can serve)")
     starts = np.cumsum(sizes) - sizes
     pair = np.repeat(np.arange(len(pairs)), sizes)
     r = np.arange(pair.size) - np.repeat(starts, sizes)

@@ -17,14 +17,14 @@ from __future__ import annotations
 
 import contextlib
 import math
-import signal
-import threading
 
 import numpy as np
 import scipy.sparse
 from mpi4py import MPI
 from petsc4py import PETSc
 from slepc4py import SLEPc
+
+from fenics_fiber import signals
 
 CERTIFICATE_METHOD = ("one LDL^T factorisation of the tangent (PETSc Cholesky, AMD; MUMPS on "
                       "several ranks): inertia, Newton correction, lowest eigenpair (SLEPc "
@@ -109,7 +109,7 @@ class TangentFactor:
             return np.zeros(0), np.zeros((A.getLocalSize()[0], 0))
         eps = self._eigensolver(nev, v0)
         try:
-            with _signals_held():
+            with signals.held():
                 eps.solve()
         except PETSc.Error:
             # a tangent the solve cannot handle (singular, not finite): no eigenpair, so no
@@ -195,26 +195,6 @@ class _FactorSolve:
     def apply(self, pc, x, y):
         """y = K^-1 x (petsc4py's python-preconditioner callback)."""
         self.ksp.solve(x, y)
-
-
-@contextlib.contextmanager
-def _signals_held(signums=(signal.SIGINT, signal.SIGTERM)):
-    """Hold Ctrl-C and SIGTERM while the block runs; a held signal is delivered to its own
-    handler when the block ends. An exception raised by a signal handler inside a petsc4py
-    callback would unwind SLEPc midway and leave the solver unusable (and petsc4py >= 3.20
-    turns it into a solver error). Python handles signals in the main thread only."""
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    held = []
-    previous = {s: signal.signal(s, lambda signum, frame: held.append(signum)) for s in signums}
-    try:
-        yield
-    finally:
-        for s, handler in previous.items():
-            signal.signal(s, handler)
-        if held:
-            signal.raise_signal(held[0])
 
 
 def _hashed(i: np.ndarray) -> np.ndarray:

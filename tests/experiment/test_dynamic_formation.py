@@ -3,7 +3,6 @@ elastic dynamic results to round-off; each event is located inside its time step
 shortened until the criterion is just exceeded), so slowly and well damped the dynamic
 contraction forms the links the static continuation forms, each at the capture distance."""
 
-import numpy as np
 import pytest
 from conftest import assert_same_to_roundoff, run_cli
 

@@ -146,7 +146,6 @@ def valid_value(key: str, small: bool = False) -> st.SearchStrategy:
 def invalid_value(key: str) -> st.SearchStrategy:
     """A value of `key` that the schema refuses."""
     field = KEYS[key]
-    wrong_types = [st.sampled_from(["a word", True, [1, 2], {"a": 1}])]
     d = field.domain
     if d and d[0] == "number":
         lo, hi = d[1], d[2]

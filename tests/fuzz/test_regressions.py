@@ -37,3 +37,13 @@ def test_a_diverged_iterate_stops_the_branch_in_one_line(tmp_path):
     assert p.returncode == 3 and "out of memory" not in p.stderr
     assert doc["error"]["message"] and doc["states"]
     assert p.stderr.strip().splitlines()[-1].startswith("fenics-fiber: stopped: ")
+
+
+def test_a_diverged_iterate_with_long_cells_near_each_other_stops_its_branch(tmp_path):
+    """A 4 L_f lab network, train_sweep, formation and plasticity, rtol = 0.1: a recovery's
+    iterate has few fiber samples in all but long cells next to each other, and comparing
+    every pair of their samples asked for 2.8 TiB (out of memory, exit 2, in the middle of
+    the program). Now that branch stops with its error and the run ends with exit 3."""
+    p, doc = run_drawn("diverged-iterate-with-long-cells-near-each-other", "paper.toml",
+                       tmp_path)
+    assert "out of memory" not in p.stderr and doc["states"]

@@ -3,7 +3,6 @@ or of a directory inside one, gets one line naming the holder and exit 2; a lock
 process killed with SIGKILL is taken over with a note; two runs started together on one
 directory: one runs, the other is refused."""
 import json
-import os
 import signal
 import subprocess
 import sys
