@@ -1,4 +1,4 @@
-"""The Python interface: load a scene, run it, read a run back; a study and its figures.
+"""The Python interface: load a scene, run it, read a run back; a study, a sweep, figures.
 The command line is a thin layer over these functions; one recipe makes a run
 (experiment.run_recipe.execute), for the command line, the study and `run` alike.
 
@@ -17,7 +17,7 @@ from fenics_fiber.errors import FenicsFiberError
 from fenics_fiber.experiment.run_recipe import execute, quiet
 from fenics_fiber.io.lock import OutputLock
 from fenics_fiber.io.run_files import Run, open_run
-from fenics_fiber.io.study_files import Study, open_study, read_study
+from fenics_fiber.io.study_files import Study, Sweep, open_study, open_sweep, read_study
 from fenics_fiber.scene import SceneError
 from fenics_fiber.typed_scene import Scene
 
@@ -146,9 +146,10 @@ def study(scene: Scene | str | Path, out: str | Path, *, comm=None, progress=Non
     return open_study(out)
 
 
-def _check_study(scene: Scene, out_dir: Path, comm, metrics_only: bool):
+def _check_study(scene: Scene, out_dir: Path, comm, metrics_only: bool, runs: int = 1):
     """What must hold before a study starts (rank 0): its network files, and the disk and
-    memory budget (or, for metrics_only, finished seeds to recompute)."""
+    memory budget (or, for metrics_only, finished seeds to recompute); `runs` studies of
+    its size share the disk (a sweep's variants)."""
     from fenics_fiber import scene as scene_mod
     from fenics_fiber.experiment import budget
     from fenics_fiber.io.study_files import check_study_dir
@@ -157,14 +158,51 @@ def _check_study(scene: Scene, out_dir: Path, comm, metrics_only: bool):
     if metrics_only:
         check_study_dir(out_dir, seeds)
     else:
-        budget.check(resolved, out_dir, runs=len(seeds), parallel=min(comm.size, len(seeds)))
+        budget.check(resolved, out_dir, runs=runs * len(seeds),
+                     parallel=min(comm.size, runs * len(seeds)))
+
+
+def sweep(scene: Scene | str | Path, vary, out: str | Path, *, comm=None,
+          progress=None) -> Sweep:
+    """The scene's study for every combination of the varied values, all seeds of all
+    variants as one pool of tasks over the ranks of `comm` (default COMM_WORLD): each variant
+    into out/<key=value,...>/ (a study directory), then out/sweep.json; returns the sweep
+    read back, on every rank. vary: {"mechanisms.formation.capture_distance": [0.01, 0.02]}
+    or "key=[v1,v2]" strings (as `--vary`). A rerun reuses finished seeds; new values make
+    only the new variants."""
+    from mpi4py import MPI
+
+    from fenics_fiber.experiment.sweep import check_vary, parse_vary, run_sweep, variants
+    scene = scene if isinstance(scene, Scene) else load_scene(scene)
+    vary = list(vary.items()) if isinstance(vary, dict) else [parse_vary(t) for t in vary]
+    vary = [(k, list(v) if isinstance(v, (list, tuple)) else [v]) for k, v in vary]
+    check_vary(scene, vary)
+    made = variants(scene, vary)            # every variant valid before anything is claimed
+    comm = comm if comm is not None else MPI.COMM_WORLD
+    with ExitStack() as held:
+        def claim():
+            out_dir = output_dir(out)
+            held.enter_context(holding(out_dir))
+            for _, variant in made:
+                _check_study(variant, out_dir, comm, False, runs=len(made))
+        _on_rank0(comm, claim)
+        quiet()
+        run_sweep(scene, vary, Path(out), comm, progress or (lambda line: None))
+    comm.Barrier()
+    return open_sweep(out)
 
 
 def figures(study_dir: str | Path) -> list[Path]:
-    """The paper's figures of a finished study (PNG + PDF in study_dir/figures; nothing is
-    re-solved); returns the files written."""
-    from fenics_fiber.analysis.figures import draw_all
+    """The figures of a finished study (the paper's), or of a sweep (each metric against
+    each varied key), as PNG + PDF in DIR/figures; nothing is re-solved; returns the files
+    written."""
     path = Path(study_dir)
+    if (path / "sweep.json").exists():
+        from fenics_fiber.analysis.sweep_figures import draw_sweep
+        open_sweep(path)            # verified before the lock is taken
+        with holding(path):
+            return draw_sweep(path)
+    from fenics_fiber.analysis.figures import draw_all
     read_study(path)        # a directory that is not a study (or has no seed) gets no lock
     with holding(path):
         return draw_all(path)

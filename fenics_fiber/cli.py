@@ -47,9 +47,20 @@ def _parser() -> argparse.ArgumentParser:
     st.add_argument("--out", required=True, help="output directory")
     st.add_argument("--metrics-only", action="store_true",
                     help="solve nothing: recompute the metrics of finished seeds and study.json")
-    fg = sub.add_parser("figures", help="draw the paper's figures from a study directory "
-                        "(PNG + PDF in DIR/figures; nothing is re-solved)")
-    fg.add_argument("study_dir", help="directory written by `fenics-fiber study`")
+    sw = sub.add_parser("sweep", help="a study for every combination of varied keys, all seeds "
+                        "as one pool of tasks (MPI: mpirun -n K): DIR/<key=value>/ and "
+                        "DIR/sweep.json")
+    sw.add_argument("scene", help="scene file (TOML) with geometry.type = 'network'")
+    sw.add_argument("--vary", action="append", default=[], metavar="KEY=[V1,V2,...]",
+                    help="a key and its values (TOML), e.g. --vary "
+                    "mechanisms.formation.capture_distance=[0.01,0.02]; repeat for a product")
+    sw.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                    help="a fixed override of every variant, e.g. --set study.seeds=[1,2]")
+    sw.add_argument("--out", required=True, help="output directory")
+    fg = sub.add_parser("figures", help="draw the figures of a study directory (the paper's) "
+                        "or of a sweep directory (PNG + PDF in DIR/figures; nothing is "
+                        "re-solved)")
+    fg.add_argument("study_dir", help="directory written by `fenics-fiber study` or `sweep`")
     mt = sub.add_parser("metrics", help="recompute one network run's metrics.json from its "
                         "saved states (nothing is re-solved)")
     mt.add_argument("run_dir", help="directory written by `fenics-fiber run` (a network scene)")
@@ -163,6 +174,28 @@ def study_command(scene_path: str, overrides: list[str], out: str,
     return 3 if failed else 0
 
 
+def sweep_command(scene_path: str, vary: list[str], overrides: list[str], out: str) -> int:
+    """`fenics-fiber sweep`: every variant's seeds on the MPI ranks, then each study.json and
+    sweep.json; exit 3 when a seed failed."""
+    scene = api.load_scene(scene_path, overrides)
+    sw = _from_rank0(lambda: api.sweep(scene, vary, out,
+                                       progress=lambda line: print(line, flush=True)))
+    if sw is None:
+        return 2
+    from mpi4py import MPI
+    if MPI.COMM_WORLD.rank != 0:
+        return 0
+    doc = sw.document
+    failed = [f"{v['name']} seed {s}" for v in doc["variants"] for s, r in v["seeds"].items()
+              if r["status"] != "complete"]
+    print(f"sweep: {len(doc['variants'])} variants x {len(doc['seeds'])} seeds, "
+          f"{doc['timing']['tasks'] - len(failed)} of {doc['timing']['tasks']} complete in "
+          f"{doc['timing']['wall_s']:.1f} s on {doc['timing']['ranks']} rank(s); wrote "
+          f"{sw.directory / 'sweep.json'}" + (f"; FAILED: {', '.join(failed)}" if failed
+                                              else ""), flush=True)
+    return 3 if failed else 0
+
+
 def metrics_command(run_dir: str) -> int:
     """`fenics-fiber metrics`: recompute one network run's metrics.json from its saved states."""
     from fenics_fiber.analysis.run_metrics import evaluate_run
@@ -200,6 +233,8 @@ def _command(args) -> int:
         return network_command(args.scene, args.set, args.out, not args.no_mesh, args.source)
     if args.command == "study":
         return study_command(args.scene, args.set, args.out, args.metrics_only)
+    if args.command == "sweep":
+        return sweep_command(args.scene, args.vary, args.set, args.out)
     if args.command == "figures":
         return figures_command(args.study_dir)
     if args.command == "metrics":

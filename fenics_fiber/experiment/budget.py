@@ -77,6 +77,23 @@ def estimate(scene: dict) -> dict:
             "disk_bytes": STATES_PER_MARK * load_marks(scene) * per_state}
 
 
+# wall time per dof and load mark of a network run, measured here: the paper scene, seed 1,
+# 13 levels, 95 s for 1.94e4 dofs x 256 marks (docs/performance.md); cross-link formation
+# made a run ~9x as long, reachable plasticity ~3x (docs/mechanisms.md)
+SECONDS_PER_DOF_MARK = 1.9e-5
+MECHANISM_FACTORS = {"formation": 9.0, "plasticity": 3.0}
+
+
+def expected_seconds(scene: dict) -> float:
+    """A network run's expected wall time on one core here: what orders tasks before any
+    has been measured (a scheduling estimate, not a promise)."""
+    factor = 1.0
+    for name, f in MECHANISM_FACTORS.items():
+        if scene["mechanisms." + name]["enabled"]:
+            factor *= f
+    return SECONDS_PER_DOF_MARK * estimate(scene)["dofs"] * load_marks(scene) * factor
+
+
 def available_memory() -> float:
     """MemAvailable of /proc/meminfo, bytes (inf where it cannot be read)."""
     try:

@@ -16,12 +16,14 @@ import resource
 import time
 import traceback
 import warnings
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 from mpi4py import MPI
 
 from fenics_fiber.analysis.run_metrics import evaluate_run
+from fenics_fiber.experiment.budget import expected_seconds
 from fenics_fiber.experiment.run_recipe import execute
 from fenics_fiber.experiment.tasks import Task, run_tasks
 from fenics_fiber.io.files import DamagedFile, read_json, verify, write_json
@@ -84,58 +86,89 @@ def run_one(scene: dict, scene_file: str, overrides: list, run_dir: Path, progre
     return {"seed": seed, "status": status, "error": result["error"]}
 
 
+@dataclass(frozen=True)
+class StudySpec:
+    """One study of a pool: its resolved scene (seeds in study.seeds), the scene file and
+    overrides it came from (provenance), and its directory."""
+    scene: dict
+    scene_file: str
+    overrides: tuple
+    out: Path
+
+
 def run_study(scene: dict, scene_file: str, overrides: list, out: Path,
               comm=MPI.COMM_WORLD, progress=print, metrics_only: bool = False) -> dict | None:
     """Run this rank's seeds, then (rank 0) aggregate; returns study.json's content on rank 0."""
-    out = Path(out)
-    seeds = scene["study"]["seeds"]
+    docs = run_studies([StudySpec(scene, scene_file, tuple(overrides), Path(out))], comm,
+                       progress, metrics_only)
+    return None if docs is None else docs[0]
+
+
+def run_studies(studies: list[StudySpec], comm=MPI.COMM_WORLD, progress=print,
+                metrics_only: bool = False) -> list[dict] | None:
+    """Every seed of every study as one pool of tasks over the ranks of `comm` (the next free
+    rank takes the longest expected next), then (rank 0) each study's study.json; returns
+    their contents on rank 0, None on the others."""
     rank, size = comm.rank, comm.size
     if rank == 0:
-        out.mkdir(parents=True, exist_ok=True)
+        for st in studies:
+            st.out.mkdir(parents=True, exist_ok=True)
     comm.Barrier()
     t0 = time.perf_counter()
+    named = {f"{i}/seed_{seed}": (i, seed) for i, st in enumerate(studies)
+             for seed in st.scene["study"]["seeds"]}
+    label = (lambda i: "") if len(studies) == 1 else (lambda i: f"{studies[i].out.name}: ")
 
     def one(task):
-        seed = int(task.name.split("_")[1])
+        i, seed = named[task.name]
+        st = studies[i]
+        say = lambda line: progress(f"[rank {rank}] {label(i)}{line}")   # noqa: E731
         try:
-            return run_one(seed_scene(scene, seed), scene_file, overrides, out / f"seed_{seed}",
-                           lambda line: progress(f"[rank {rank}] {line}"), metrics_only)
+            return i, run_one(seed_scene(st.scene, seed), st.scene_file, list(st.overrides),
+                              st.out / f"seed_{seed}", say, metrics_only)
         except Exception as err:    # noqa: BLE001 - one seed's crash must not stop the others
-            progress(f"[rank {rank}] seed {seed}: FAILED: {err}")
-            return {"seed": seed, "status": "failed",
-                    "error": {"message": f"{type(err).__name__}: {err}",
-                              "traceback": traceback.format_exc()}}
-    # each seed is a task that the next free rank takes, the longest expected first
-    mine = [r for _, r in run_tasks(comm, [Task(f"seed_{s}", _expected_cost(out, s))
-                                           for s in seeds], one)]
+            say(f"seed {seed}: FAILED: {err}")
+            return i, {"seed": seed, "status": "failed",
+                       "error": {"message": f"{type(err).__name__}: {err}",
+                                 "traceback": traceback.format_exc()}}
+    tasks = [Task(name, _expected_cost(studies[i].out, studies[i].scene, seed))
+             for name, (i, seed) in named.items()]
+    mine = [r for _, r in run_tasks(comm, tasks, one)]
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024       # KiB -> MiB
     reports = comm.gather({"rank": rank, "seeds": mine, "wall_s": time.perf_counter() - t0,
                            "peak_rss_mib": peak}, root=0)
     if rank != 0:
         return None
-    doc = aggregate(out, scene, [s for r in reports for s in r["seeds"]])
+    return [_write_study(st, [r for rep in reports for k, r in rep["seeds"] if k == i],
+                         reports, size) for i, st in enumerate(studies)]
+
+
+def _write_study(st: StudySpec, seeds: list, reports: list, size: int) -> dict:
+    """DIR/study.json of one study from its seeds' results and the ranks' reports."""
+    doc = aggregate(st.out, st.scene, seeds)
     this = {"wall_s": max(r["wall_s"] for r in reports), "ranks": size,
             "per_rank_s": [r["wall_s"] for r in reports],
             "peak_rss_mib": max(r["peak_rss_mib"] for r in reports),
-            "seeds_run": sorted(s["seed"] for r in reports for s in r["seeds"]
-                                if not s.get("skipped"))}
-    doc["invocations"] = _earlier_invocations(out) + [this]
+            "seeds_run": sorted(s["seed"] for s in seeds if not s.get("skipped"))}
+    doc["invocations"] = _earlier_invocations(st.out) + [this]
     doc["timing"] = {"wall_s": sum(i["wall_s"] for i in doc["invocations"]), "ranks": size,
-                     "note": "summed over the invocations listed in `invocations`; each "
-                             "seed's own solve time is in provenance[seed].timing.total",
+                     "note": "summed over the invocations listed in `invocations` (of a "
+                             "sweep: the whole pool's); each seed's own solve time is in "
+                             "provenance[seed].timing.total",
                      "peak_rss_mib": max(i["peak_rss_mib"] for i in doc["invocations"])}
-    write_json(out / "study.json", doc)
+    write_json(st.out / "study.json", doc)
     return doc
 
 
-def _expected_cost(out: Path, seed: int) -> float:
-    """A seed's expected wall time: its last solve's, read from an earlier results.json (its
-    time on resume, when only part of it is left, is at most that), else 1 (all alike)."""
+def _expected_cost(out: Path, scene: dict, seed: int) -> float:
+    """A seed's expected wall time [s]: its last solve's, read from an earlier results.json
+    (its time on resume, when only part of it is left, is at most that), else the estimate
+    from its size, load marks and mechanisms (budget.expected_seconds)."""
     try:
         return float(read_json(out / f"seed_{seed}" / "results.json", "results")
                      ["timing"]["total"])
     except (DamagedFile, KeyError, TypeError, ValueError):
-        return 1.0
+        return expected_seconds(seed_scene(scene, seed))
 
 
 def _earlier_invocations(out: Path) -> list:

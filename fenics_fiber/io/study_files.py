@@ -1,7 +1,8 @@
-"""The one reader of a study directory (DIR/study.json and DIR/seed_N/), verified.
+"""The one reader of a study directory (DIR/study.json and DIR/seed_N/) and of a sweep
+directory (DIR/sweep.json and a study directory per variant), verified.
 
 A study directory is written by `fenics-fiber study`: study.json (format STUDY_FORMAT, with a
-checksum) and one run directory per seed. Everything that reads a study (figures, the
+checksum) and one run directory per seed; a sweep directory by `fenics-fiber sweep`. Everything that reads a study (figures, the
 reproduction tables, the benchmarks) reads it here, so a damaged, foreign or empty study is
 refused in one place with one line naming the file.
 """
@@ -13,6 +14,7 @@ from fenics_fiber.errors import FenicsFiberError
 from fenics_fiber.io.files import DamagedFile, read_json
 
 STUDY_FORMAT = "fenics_fiber.study/1"
+SWEEP_FORMAT = "fenics_fiber.sweep/1"
 
 
 class StudyError(FenicsFiberError, RuntimeError):
@@ -82,3 +84,51 @@ def check_study_dir(study_dir: Path, seeds: list[int]):
         "no run of these seeds"
     raise StudyError(f"{d}: holds {what}; --metrics-only recomputes the metrics of seeds "
                      "that `fenics-fiber study` has run there")
+
+
+def read_sweep(sweep_dir: Path) -> dict:
+    """sweep.json of sweep_dir, verified."""
+    d = Path(sweep_dir)
+    path = d / "sweep.json"
+    if not path.exists():
+        raise StudyError(f"{d}: has no sweep.json (give the --out directory of "
+                         "`fenics-fiber sweep`)")
+    doc = read_json(path, "sweep summary")
+    if doc.get("format") != SWEEP_FORMAT:
+        raise DamagedFile(path, f"not a {SWEEP_FORMAT} file")
+    return doc
+
+
+class Sweep:
+    """A sweep directory read back, verified: `document` is sweep.json; `variants` the
+    variants' names (their directories), `values(name)` a variant's varied values and
+    `study(name)` its Study."""
+
+    def __init__(self, sweep_dir: str | Path):
+        """Read DIR/sweep.json (StudyError or DamagedFile, one line, if it is not a sweep)."""
+        self.directory = Path(sweep_dir)
+        self.document = read_sweep(self.directory)
+        self._variants = {v["name"]: v for v in self.document["variants"]}
+        self.variants = list(self._variants)
+
+    def values(self, name: str) -> dict:
+        """The varied keys' values of variant `name`."""
+        return dict(self._entry(name)["values"])
+
+    def study(self, name: str) -> Study:
+        """Variant `name`'s study directory, read back."""
+        return Study(self.directory / self._entry(name)["directory"])
+
+    def _entry(self, name: str) -> dict:
+        if name not in self._variants:
+            raise StudyError(f"{self.directory}: has no variant {name} (variants: "
+                             f"{', '.join(self.variants)})")
+        return self._variants[name]
+
+    def __repr__(self) -> str:
+        return f"Sweep({str(self.directory)!r}, {len(self.variants)} variants)"
+
+
+def open_sweep(sweep_dir: str | Path) -> Sweep:
+    """A sweep directory read back and verified."""
+    return Sweep(sweep_dir)
