@@ -4,7 +4,7 @@ soon as it is free, the longest expected first (greedy list scheduling, LPT orde
 The list is ordered once, the same on every rank; a shared counter (an MPI window on rank 0,
 incremented with an atomic fetch-and-add) hands out its indices, so no rank is a dedicated
 master and a rank that is busy in a solve delays no other. The policy itself (`longest_first`,
-`simulate`) needs no MPI and no dolfinx.
+`simulate`; for task graphs `bottom_levels`, `simulate_graph`) needs no MPI and no dolfinx.
 """
 from __future__ import annotations
 
@@ -42,6 +42,54 @@ def simulate(durations: Sequence[float], ranks: int) -> dict:
     bound = max(total / ranks, max(durations, default=0.0))
     return {"ranks": ranks, "makespan": makespan, "lower_bound": bound,
             "efficiency": total / (ranks * makespan) if makespan > 0 else 1.0}
+
+
+def bottom_levels(costs: dict, after: dict) -> dict:
+    """Each task's bottom level: its cost plus the longest chain of tasks that need it
+    (after[name] = the tasks `name` needs first). The critical path of the graph is the
+    largest bottom level."""
+    needed_by = {name: [] for name in costs}
+    for name, needs in after.items():
+        for need in needs:
+            needed_by[need].append(name)
+    level = {}
+
+    def of(name):
+        if name not in level:
+            level[name] = costs[name] + max((of(n) for n in needed_by[name]), default=0.0)
+        return level[name]
+    for name in costs:
+        of(name)
+    return level
+
+
+def simulate_graph(costs: dict, after: dict, ranks: int) -> dict:
+    """Greedy list scheduling of a task graph on `ranks` ranks: whenever a rank is free it
+    takes the ready task (every task it needs finished) of the largest bottom level, ties
+    by name; with no edges that is longest first. Returns the makespan, the lower bound
+    max(total / ranks, critical path) and the efficiency total / (ranks * makespan)."""
+    level = bottom_levels(costs, after)
+    waiting = {name: set(after.get(name, ())) for name in costs}
+    needed_by = {name: [n for n in costs if name in waiting[n]] for name in costs}
+    ready = [(-level[n], n) for n, w in waiting.items() if not w]
+    heapq.heapify(ready)
+    running, free, now = [], ranks, 0.0        # running: (finish time, name)
+    while ready or running:
+        while free and ready:
+            _, name = heapq.heappop(ready)
+            heapq.heappush(running, (now + costs[name], name))
+            free -= 1
+        now, name = heapq.heappop(running)
+        free += 1
+        for n in needed_by[name]:
+            waiting[n].discard(name)
+            if not waiting[n]:
+                heapq.heappush(ready, (-level[n], n))
+    total = float(sum(costs.values()))
+    critical = max(level.values(), default=0.0)
+    bound = max(total / ranks, critical)
+    return {"ranks": ranks, "makespan": now, "lower_bound": bound, "critical_path": critical,
+            "efficiency": total / (ranks * now) if now > 0 else 1.0}
 
 
 class SharedCounter:

@@ -2,7 +2,13 @@
 scheduling's makespan against hand-computed schedules."""
 import pytest
 
-from fenics_fiber.experiment.tasks import Task, longest_first, simulate
+from fenics_fiber.experiment.tasks import (
+    Task,
+    bottom_levels,
+    longest_first,
+    simulate,
+    simulate_graph,
+)
 
 
 def test_longest_first_with_ties_by_name():
@@ -28,3 +34,34 @@ def test_greedy_list_scheduling(durations, ranks, makespan):
 
 def test_one_rank_takes_the_sum():
     assert simulate([2.0, 3.0, 4.5], 1)["makespan"] == 9.5
+
+
+def test_bottom_levels_are_the_longest_chains_to_the_end():
+    costs = {"c1": 5.0, "r1a": 2.0, "r1b": 7.0, "c2": 1.0, "r2": 3.0}
+    after = {"r1a": ["c1"], "r1b": ["c1"], "r2": ["c2"]}
+    assert bottom_levels(costs, after) == {"c1": 12.0, "r1a": 2.0, "r1b": 7.0, "c2": 4.0,
+                                           "r2": 3.0}
+
+
+@pytest.mark.parametrize("ranks, makespan", [
+    # by hand: the contractions first (c1 has the longer chain), then the ready recoveries
+    # by bottom level: rank A c1 0-5, r1b 5-12; rank B c2 0-1, r2 1-4, r1a 5-7
+    (2, 12.0),
+    (1, 18.0),                  # the sum
+    (8, 12.0),                  # the critical path c1 + r1b
+])
+def test_graph_scheduling_by_hand(ranks, makespan):
+    costs = {"c1": 5.0, "r1a": 2.0, "r1b": 7.0, "c2": 1.0, "r2": 3.0}
+    after = {"r1a": ["c1"], "r1b": ["c1"], "r2": ["c2"]}
+    r = simulate_graph(costs, after, ranks)
+    assert r["makespan"] == makespan
+    assert r["critical_path"] == 12.0
+    assert r["lower_bound"] == max(18.0 / ranks, 12.0)
+
+
+def test_without_edges_the_graph_schedule_is_longest_first():
+    durations = [5, 4, 3, 3, 2, 7, 1]
+    costs = {f"t{i}": float(d) for i, d in enumerate(durations)}
+    for ranks in (1, 2, 3, 5):
+        assert simulate_graph(costs, {}, ranks)["makespan"] == \
+            simulate(sorted(durations, reverse=True), ranks)["makespan"]
