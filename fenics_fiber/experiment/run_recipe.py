@@ -14,8 +14,6 @@ def execute(scene: Scene, out_dir: Path, comm, progress, step_progress=None) -> 
     solve, write results.json, and for a network its metrics.json; returns results.json's
     content. On several ranks (a network's branches as tasks) every rank solves and rank 0
     writes; the others return None."""
-    from fenics_fiber.io.files import write_json
-    from fenics_fiber.io.results import results_document
     resolved = scene.to_dict()
     quiet()
     t0 = time.perf_counter()
@@ -28,8 +26,16 @@ def execute(scene: Scene, out_dir: Path, comm, progress, step_progress=None) -> 
     else:
         from fenics_fiber.experiment import single_beam
         result = single_beam.run(resolved, out_dir, comm)
-    doc = results_document(resolved, scene.file, list(scene.overrides), result,
-                           time.perf_counter() - t0)
+    return write_outputs(scene, out_dir, result, time.perf_counter() - t0)
+
+
+def write_outputs(scene: Scene, out_dir: Path, result: dict, wall: float) -> dict:
+    """results.json of a solved run (its wall time `wall` [s]) and, for a network, its
+    metrics.json; returns results.json's content."""
+    from fenics_fiber.io.files import write_json
+    from fenics_fiber.io.results import results_document
+    resolved = scene.to_dict()
+    doc = results_document(resolved, scene.file, list(scene.overrides), result, wall)
     # this process's peak so far (in a study rank: the largest of the seeds it has run)
     doc["timing"]["peak_rss_mib"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     doc = write_json(out_dir / "results.json", doc)

@@ -24,6 +24,7 @@ from mpi4py import MPI
 
 from fenics_fiber.analysis.run_metrics import evaluate_run
 from fenics_fiber.experiment.budget import expected_seconds
+from fenics_fiber.experiment.network_program import parallel_branches
 from fenics_fiber.experiment.run_recipe import execute
 from fenics_fiber.experiment.tasks import Task, run_tasks
 from fenics_fiber.io.files import DamagedFile, read_json, verify, write_json
@@ -108,7 +109,9 @@ def run_studies(studies: list[StudySpec], comm=MPI.COMM_WORLD, progress=print,
                 metrics_only: bool = False) -> list[dict] | None:
     """Every seed of every study as one pool of tasks over the ranks of `comm` (the next free
     rank takes the longest expected next), then (rank 0) each study's study.json; returns
-    their contents on rank 0, None on the others."""
+    their contents on rank 0, None on the others. On several ranks, seeds whose program is a
+    contraction and independent recoveries are split into their branches (branch_pool),
+    the others are one task each."""
     rank, size = comm.rank, comm.size
     if rank == 0:
         for st in studies:
@@ -131,9 +134,12 @@ def run_studies(studies: list[StudySpec], comm=MPI.COMM_WORLD, progress=print,
             return i, {"seed": seed, "status": "failed",
                        "error": {"message": f"{type(err).__name__}: {err}",
                                  "traceback": traceback.format_exc()}}
-    tasks = [Task(name, _expected_cost(studies[i].out, studies[i].scene, seed))
-             for name, (i, seed) in named.items()]
-    mine = [r for _, r in run_tasks(comm, tasks, one)]
+    if size > 1 and not metrics_only and all(parallel_branches(st.scene) for st in studies):
+        mine = _pooled(studies, named, comm, progress, label)
+    else:
+        tasks = [Task(name, _expected_cost(studies[i].out, studies[i].scene, seed))
+                 for name, (i, seed) in named.items()]
+        mine = [r for _, r in run_tasks(comm, tasks, one)]
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024       # KiB -> MiB
     reports = comm.gather({"rank": rank, "seeds": mine, "wall_s": time.perf_counter() - t0,
                            "peak_rss_mib": peak}, root=0)
@@ -141,6 +147,32 @@ def run_studies(studies: list[StudySpec], comm=MPI.COMM_WORLD, progress=print,
         return None
     return [_write_study(st, [r for rep in reports for k, r in rep["seeds"] if k == i],
                          reports, size) for i, st in enumerate(studies)]
+
+
+def _pooled(studies: list[StudySpec], named: dict, comm, progress, label) -> list:
+    """The unfinished seeds' branches as one pool of tasks (experiment.branch_pool); returns
+    (study index, seed report) of the seeds this rank finished (rank 0: also the seeds
+    finished earlier)."""
+    from fenics_fiber.experiment.branch_pool import Network, run_networks
+    rank, nets, keys, mine = comm.rank, [], [], []
+    for i, seed in named.values():
+        st = studies[i]
+        scene, run_dir = seed_scene(st.scene, seed), st.out / f"seed_{seed}"
+
+        def say(line, i=i, seed=seed):
+            progress(f"[rank {rank}] {label(i)}seed {seed}: {line.strip()}")
+        if unfinished(run_dir, scene) is None:
+            if rank == 0:
+                say("finished earlier, skipped")
+                mine.append((i, {"seed": seed, "status": "complete", "skipped": True}))
+            continue
+        if rank == 0:
+            run_dir.mkdir(parents=True, exist_ok=True)
+        nets.append(Network(Scene(scene, st.scene_file, st.overrides), run_dir, say))
+        keys.append((i, seed))
+    comm.Barrier()                      # every run directory exists
+    return mine + [(keys[k][0], {"seed": keys[k][1], **report})
+                   for k, report in run_networks(nets, comm)]
 
 
 def _write_study(st: StudySpec, seeds: list, reports: list, size: int) -> dict:

@@ -92,26 +92,31 @@ def simulate_graph(costs: dict, after: dict, ranks: int) -> dict:
             "efficiency": total / (ranks * now) if now > 0 else 1.0}
 
 
-class SharedCounter:
-    """A counter all ranks of `comm` increment atomically (MPI one-sided fetch-and-add on a
-    window held by rank 0); collective to create and to free."""
+class SharedInts:
+    """n integers that all ranks of `comm` read and add to atomically (MPI one-sided
+    operations on a window held by rank 0), all 0 at first; collective to create and to
+    free."""
 
-    def __init__(self, comm):
+    def __init__(self, comm, n: int = 1):
         from mpi4py import MPI
         self._MPI = MPI
         size = np.dtype("i8").itemsize
-        self.win = MPI.Win.Allocate(size if comm.rank == 0 else 0, size, comm=comm)
+        self.win = MPI.Win.Allocate(n * size if comm.rank == 0 else 0, size, comm=comm)
         if comm.rank == 0:
-            np.frombuffer(self.win.tomemory(), dtype="i8")[0] = 0
+            np.frombuffer(self.win.tomemory(), dtype="i8")[:] = 0
         comm.Barrier()
 
-    def next(self) -> int:
-        """The counter's value before this rank's increment."""
-        one, old = np.ones(1, dtype="i8"), np.zeros(1, dtype="i8")
+    def add(self, i: int, value: int = 1) -> int:
+        """Add `value` to integer i; returns its value before."""
+        one, old = np.array([value], dtype="i8"), np.zeros(1, dtype="i8")
         self.win.Lock(0, self._MPI.LOCK_EXCLUSIVE)
-        self.win.Fetch_and_op(one, old, 0, 0, self._MPI.SUM)
+        self.win.Fetch_and_op(one, old, 0, i, self._MPI.SUM)
         self.win.Unlock(0)
         return int(old[0])
+
+    def get(self, i: int) -> int:
+        """Integer i's current value."""
+        return self.add(i, 0)
 
     def free(self):
         """Release the window (collective)."""
@@ -121,11 +126,17 @@ class SharedCounter:
 def run_tasks(comm, tasks: Sequence[Task], work: Callable[[Task], object]) -> list:
     """Run `work(task)` for every task, each on whichever rank of `comm` is free first, in
     longest-first order; returns the (task, result) pairs this rank ran. Collective."""
-    order = longest_first(tasks)
-    counter = SharedCounter(comm)
+    return run_in_order(comm, longest_first(tasks), work)
+
+
+def run_in_order(comm, order: Sequence[Task], work: Callable[[Task], object]) -> list:
+    """Run `work(task)` for every task, each on whichever rank of `comm` is free first, in
+    the given order (the same on every rank); returns the (task, result) pairs this rank
+    ran. Collective."""
+    counter = SharedInts(comm)
     mine = []
     try:
-        while (i := counter.next()) < len(order):
+        while (i := counter.add(0)) < len(order):
             mine.append((order[i], work(order[i])))
     finally:
         counter.free()

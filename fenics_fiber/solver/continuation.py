@@ -227,7 +227,7 @@ class Continuation:
         t0 = time.perf_counter()
         saved = self.x.array.copy()
         solved = [(lam_a, x_a), (lam_b, saved)]   # the caller's current state is at lam_b
-        bracket = {"pos": lam_a, "neg": lam_b}
+        bracket = {"pos": None, "neg": None}      # the last loads of each sign solved
 
         def lowest(lam):
             # start from the solved state nearest in load: brentq's iterates close in
@@ -246,12 +246,17 @@ class Continuation:
         try:
             if lowest(lam_a) * lowest(lam_b) > 0:
                 return {"load": None, "uncertainty": None}
-            tol = self.opts["critical_tolerance"] * max(abs(lam_b), 1e-300)
+            # a tolerance below brentq's own relative floor (4 eps |lam|) means that floor;
+            # a subnormal critical_tolerance once made it 0, which brentq refuses
+            tol = max(self.opts["critical_tolerance"] * abs(lam_b),
+                      4 * np.finfo(float).eps * abs(lam_b), 1e-300)
             root = scipy.optimize.brentq(lowest, lam_a, lam_b, xtol=tol)
             return {"load": root, "uncertainty": tol}
-        except ContinuationError:
-            return {"load": 0.5 * (bracket["pos"] + bracket["neg"]),
-                    "uncertainty": 0.5 * abs(bracket["pos"] - bracket["neg"])}
+        except ContinuationError:       # the bracket narrowed so far (the whole one if not)
+            pos, neg = bracket["pos"], bracket["neg"]
+            if pos is None or neg is None:
+                pos, neg = lam_a, lam_b
+            return {"load": 0.5 * (pos + neg), "uncertainty": 0.5 * abs(pos - neg)}
         finally:
             self.x.array[:] = saved
             self.set_load(lam_b)

@@ -47,3 +47,13 @@ def test_a_diverged_iterate_with_long_cells_near_each_other_stops_its_branch(tmp
     p, doc = run_drawn("diverged-iterate-with-long-cells-near-each-other", "paper.toml",
                        tmp_path)
     assert "out of memory" not in p.stderr and doc["states"]
+
+
+def test_a_subnormal_critical_tolerance_still_locates_the_critical_point(tmp_path):
+    """A 0.001-long beam under end rotation with solver.critical_tolerance = 5e-324: the
+    bisection's tolerance, that times a load below 1, underflowed to 0 and scipy's brentq
+    refused it (internal error, exit 1). Now the tolerance is never below brentq's own
+    relative floor, and the run ends."""
+    _, doc = run_drawn("subnormal-critical-tolerance", "cantilever.toml", tmp_path)
+    assert doc["solver"]["critical_points"]
+    assert all(c["uncertainty"] > 0 for c in doc["solver"]["critical_points"])
