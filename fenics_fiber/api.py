@@ -57,14 +57,13 @@ def output_dir(out: str | Path) -> Path:
 
 
 @contextmanager
-def holding(directory: Path, note=None):
+def holding(directory: Path):
     """Hold `directory` for this writer (io.lock): DirectoryLocked when another process
-    writes it. note(line) is told when the lock of a process that died is taken over
-    (default: stderr)."""
+    writes it. Taking over the lock of a process that died is said on stderr."""
     with OutputLock(directory) as lock:
         if lock.taken_over:
-            (note or _stderr)(f"fenics-fiber: note: {directory}: took over the lock left by "
-                              f"{lock.taken_over}, which is no longer running")
+            _stderr(f"fenics-fiber: note: {directory}: took over the lock left by "
+                    f"{lock.taken_over}, which is no longer running")
         yield
 
 

@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from fenics_fiber.cli import report_errors
+from fenics_fiber.exits import report_errors
 from fenics_fiber.io.files import read_json
 from fenics_fiber.io.study_files import read_study
 

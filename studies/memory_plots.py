@@ -12,7 +12,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
-from fenics_fiber.cli import report_errors  # noqa: E402
+from fenics_fiber.exits import report_errors  # noqa: E402
 from fenics_fiber.io.files import read_json  # noqa: E402
 from fenics_fiber.io.study_files import StudyError  # noqa: E402
 

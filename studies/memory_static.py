@@ -13,7 +13,7 @@ import sys
 import time
 from pathlib import Path
 
-from fenics_fiber.cli import report_errors
+from fenics_fiber.exits import report_errors
 
 ROOT = Path(__file__).resolve().parent.parent
 LEVELS = "[0.2, 0.4, 0.6]"

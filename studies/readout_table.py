@@ -11,7 +11,7 @@ above.
 import sys
 from pathlib import Path
 
-from fenics_fiber.cli import report_errors
+from fenics_fiber.exits import report_errors
 from fenics_fiber.io.files import read_json
 from fenics_fiber.io.study_files import read_study
 

@@ -16,7 +16,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
-from fenics_fiber.cli import report_errors  # noqa: E402
+from fenics_fiber.exits import report_errors  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 FF = [sys.executable, "-m", "fenics_fiber.cli"]

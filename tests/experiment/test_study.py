@@ -1,6 +1,7 @@
 """The ensemble on a small network (10 L_f): metrics from saved states, serial = MPI, resume,
 and figures drawn from the study's files alone."""
 import json
+import re
 import shutil
 import subprocess
 import sys
@@ -106,6 +107,36 @@ def test_mpi_two_ranks_give_the_serial_numbers(serial, tmp_path):
     b = json.loads((tmp_path / "mpi" / "study.json").read_text())
     assert b["timing"]["ranks"] == 2
     np.testing.assert_allclose(numbers(b), numbers(a), rtol=1e-9, atol=1e-14)
+    for seed in (1, 2):       # the seed's run lists every branch computed, as one rank's
+        inv = json.loads((tmp_path / "mpi" / f"seed_{seed}" / "results.json").read_text())[
+            "invocations"][-1]
+        assert inv["computed"] == ["contraction", "recovery_0.2000", "recovery_0.4000"]
+        assert inv["reused"] == inv["resumed"] == []
+
+
+def ranks_of_branches(stdout: str) -> dict:
+    """{seed: {branch: the rank that solved it}} from a study's progress lines."""
+    ran = {}
+    for line in stdout.splitlines():
+        m = re.match(r"\[rank (\d)\] seed (\d): (contraction|recovery_[\d.]+): \d+ steps",
+                     line)
+        if m:
+            ran.setdefault(int(m[2]), {})[m[3]] = int(m[1])
+    return ran
+
+
+@pytest.mark.skipif(shutil.which("mpirun") is None, reason="no mpirun on this system")
+def test_one_seed_on_two_ranks_is_split_into_its_branches(serial, tmp_path):
+    # the other rank waits for the contraction, then both take recoveries
+    r = study(tmp_path / "one", "study.seeds=[1]", mpi=2)
+    assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-2000:]
+    ran = ranks_of_branches(r.stdout)[1]
+    assert set(ran) == {"contraction", "recovery_0.2000", "recovery_0.4000"}
+    assert len(set(ran.values())) == 2
+    a = json.loads((serial[0] / "seed_1" / "results.json").read_text())
+    b = json.loads((tmp_path / "one" / "seed_1" / "results.json").read_text())
+    assert [{k: v for k, v in s.items() if k != "state_sha256"} for s in a["states"]] == \
+        [{k: v for k, v in s.items() if k != "state_sha256"} for s in b["states"]]
 
 
 def test_figures_from_the_study_files(serial, tmp_path):

@@ -14,8 +14,8 @@ from conftest import ENV_BEFORE_MPI, ROOT
 from mpi4py import MPI
 from petsc4py import PETSc
 
-from fenics_fiber import cli
-from fenics_fiber.cli import Terminated
+from fenics_fiber import exits
+from fenics_fiber.exits import Terminated
 from fenics_fiber.solver.stability import TangentFactor, _FactorSolve, to_scipy
 
 N_FREE, EVERY = 600, 97            # above the size where a dense solve would be chosen
@@ -149,13 +149,13 @@ def test_a_signal_during_the_eigen_solve_is_delivered_after_it(monkeypatch, sign
     monkeypatch.setattr(_FactorSolve, "apply", signalled)
     # the command line's handlers (a background job may have been started with SIGINT ignored)
     previous = {signal.SIGINT: signal.signal(signal.SIGINT, signal.default_int_handler),
-                signal.SIGTERM: signal.signal(signal.SIGTERM, cli._terminate)}
+                signal.SIGTERM: signal.signal(signal.SIGTERM, exits._terminate)}
     try:
         with pytest.raises(interrupt):
             tf.lowest(1)
         assert len(calls) > 3                       # raised after the solve, not inside it
         assert signal.getsignal(signal.SIGINT) is signal.default_int_handler    # restored
-        assert signal.getsignal(signal.SIGTERM) is cli._terminate
+        assert signal.getsignal(signal.SIGTERM) is exits._terminate
     finally:
         for signum, handler in previous.items():
             signal.signal(signum, handler)
