@@ -44,14 +44,15 @@ class Network:
     progress: Callable
 
 
-def run_networks(nets: list[Network], comm) -> list[tuple[int, dict]]:
+def run_networks(nets: list[Network], comm, on_done=None) -> list[tuple[int, dict]]:
     """Solve every network of `nets`, its branches as tasks over the ranks of `comm`;
     returns, for the networks this rank finished, (index, {"status", "error"}), status
-    "complete" or "failed". Collective."""
+    "complete" or "failed". on_done(line): the pool's progress after each task this rank
+    ran (tasks.run_in_order). Collective."""
     pool = _Pool(nets)
     flags = SharedInts(comm, len(nets))
     try:
-        run_in_order(comm, pool.order(), lambda task: pool.work(task, flags))
+        run_in_order(comm, pool.order(), lambda task: pool.work(task, flags), on_done)
     finally:
         flags.free()
     mine = {i: pool.report(i) for i in pool.progs if i not in pool.owned}

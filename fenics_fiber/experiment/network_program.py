@@ -358,7 +358,8 @@ def _run_on_ranks(scene: dict, out: Path, comm, progress, step_progress) -> dict
         # 4-60% on the paper scene); a finished one is reused at no cost
         tasks = [Task(f"recovery_{level:.{LEVEL_DECIMALS}f}", level) for level in prog.levels]
         levels = {t.name: level for t, level in zip(tasks, prog.levels)}
-        done = run_tasks(comm, tasks, lambda t: prog.recover(levels[t.name], contraction))
+        done = run_tasks(comm, tasks, lambda t: prog.recover(levels[t.name], contraction),
+                         lambda line: say(f"  {line}"))
         computed = comm.gather([t.name for t, _ in done] if rank else [], root=0)
     comm.Barrier()
     if rank != 0:

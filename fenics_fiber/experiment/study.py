@@ -134,12 +134,14 @@ def run_studies(studies: list[StudySpec], comm=MPI.COMM_WORLD, progress=print,
             return i, {"seed": seed, "status": "failed",
                        "error": {"message": f"{type(err).__name__}: {err}",
                                  "traceback": traceback.format_exc()}}
+    def tally(line):
+        progress(f"[rank {rank}] {line}")
     if size > 1 and not metrics_only and all(parallel_branches(st.scene) for st in studies):
-        mine = _pooled(studies, named, comm, progress, label)
+        mine = _pooled(studies, named, comm, progress, label, tally)
     else:
         tasks = [Task(name, _expected_cost(studies[i].out, studies[i].scene, seed))
                  for name, (i, seed) in named.items()]
-        mine = [r for _, r in run_tasks(comm, tasks, one)]
+        mine = [r for _, r in run_tasks(comm, tasks, one, tally)]
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024       # KiB -> MiB
     reports = comm.gather({"rank": rank, "seeds": mine, "wall_s": time.perf_counter() - t0,
                            "peak_rss_mib": peak}, root=0)
@@ -149,7 +151,7 @@ def run_studies(studies: list[StudySpec], comm=MPI.COMM_WORLD, progress=print,
                          reports, size) for i, st in enumerate(studies)]
 
 
-def _pooled(studies: list[StudySpec], named: dict, comm, progress, label) -> list:
+def _pooled(studies: list[StudySpec], named: dict, comm, progress, label, tally) -> list:
     """The unfinished seeds' branches as one pool of tasks (experiment.branch_pool); returns
     (study index, seed report) of the seeds this rank finished (rank 0: also the seeds
     finished earlier)."""
@@ -172,7 +174,7 @@ def _pooled(studies: list[StudySpec], named: dict, comm, progress, label) -> lis
         keys.append((i, seed))
     comm.Barrier()                      # every run directory exists
     return mine + [(keys[k][0], {"seed": keys[k][1], **report})
-                   for k, report in run_networks(nets, comm)]
+                   for k, report in run_networks(nets, comm, tally)]
 
 
 def _write_study(st: StudySpec, seeds: list, reports: list, size: int) -> dict:

@@ -9,6 +9,7 @@ master and a rank that is busy in a solve delays no other. The policy itself (`l
 from __future__ import annotations
 
 import heapq
+import time
 from dataclasses import dataclass
 from typing import Callable, Sequence
 
@@ -123,21 +124,30 @@ class SharedInts:
         self.win.Free()
 
 
-def run_tasks(comm, tasks: Sequence[Task], work: Callable[[Task], object]) -> list:
+def run_tasks(comm, tasks: Sequence[Task], work: Callable[[Task], object],
+              on_done: Callable[[str], None] | None = None) -> list:
     """Run `work(task)` for every task, each on whichever rank of `comm` is free first, in
-    longest-first order; returns the (task, result) pairs this rank ran. Collective."""
-    return run_in_order(comm, longest_first(tasks), work)
+    longest-first order; returns the (task, result) pairs this rank ran (on_done: as
+    run_in_order). Collective."""
+    return run_in_order(comm, longest_first(tasks), work, on_done)
 
 
-def run_in_order(comm, order: Sequence[Task], work: Callable[[Task], object]) -> list:
+def run_in_order(comm, order: Sequence[Task], work: Callable[[Task], object],
+                 on_done: Callable[[str], None] | None = None) -> list:
     """Run `work(task)` for every task, each on whichever rank of `comm` is free first, in
     the given order (the same on every rank); returns the (task, result) pairs this rank
-    ran. Collective."""
-    counter = SharedInts(comm)
-    mine = []
+    ran. on_done(line), after each task this rank ran: how many of all are done and the
+    time left, estimated from the expected costs of those done and left. Collective."""
+    shared = SharedInts(comm, 3)     # next task, tasks done, expected cost done [ms]
+    mine, t0, total = [], time.perf_counter(), sum(t.cost for t in order)
     try:
-        while (i := counter.add(0)) < len(order):
+        while (i := shared.add(0)) < len(order):
             mine.append((order[i], work(order[i])))
+            done = shared.add(1) + 1
+            cost_done = (shared.add(2, round(1000 * order[i].cost)) / 1000 + order[i].cost)
+            if on_done is not None:
+                left = (time.perf_counter() - t0) * (total - cost_done) / max(cost_done, 1e-9)
+                on_done(f"{done}/{len(order)} tasks done, about {left:.0f} s left")
     finally:
-        counter.free()
+        shared.free()
     return mine
