@@ -10,8 +10,9 @@ runs elsewhere waits for it (one flag per network in a shared window). A rank bu
 network's model once, when it first takes one of its tasks (on COMM_SELF).
 
 When every task is done, each network is finished by the rank that contracted it: its program
-runs again, reusing every branch, then results.json and metrics.json are written, with the
-branches the other ranks computed listed in its invocation. Every state is the one-rank
+runs again, reusing every branch, and results.json is written, with the branches the other
+ranks computed listed in its invocation. Then every network's metrics.json (computed from its
+files alone, seconds each) is a task of a second pool, the most saved states first. Every state is the one-rank
 run's (bitwise on one machine): a branch depends only on its start state and the scene.
 """
 from __future__ import annotations
@@ -58,7 +59,18 @@ def run_networks(nets: list[Network], comm, on_done=None) -> list[tuple[int, dic
     mine = {i: pool.report(i) for i in pool.progs if i not in pool.owned}
     everyone = comm.allgather(mine | {i: {"crash": pool.crashes.get(i)} for i in pool.crashes
                                       if i not in mine})
-    return [(i, pool.finish(i, [r[i] for r in everyone if i in r])) for i in pool.owned]
+    finished = {i: pool.finish(i, [r[i] for r in everyone if i in r]) for i in pool.owned}
+    # the metrics (seconds per network, from the files alone) as tasks of their own
+    solved = comm.allgather([i for i, r in finished.items() if "document" in r])
+    tasks = [Task(f"{i}/metrics", _expected_metrics(nets[i])) for r in solved for i in r]
+    failed = dict(run_in_order(comm, longest_first(tasks), pool.metrics, on_done))
+    failed = {k: v for d in comm.allgather({int(t.name.split("/")[0]): e for t, e in
+                                            failed.items() if e}) for k, v in d.items()}
+    for i, r in finished.items():
+        r.pop("document", None)
+        if i in failed:
+            r.update(status="failed", error=failed[i])
+    return list(finished.items())
 
 
 class _Pool:
@@ -167,10 +179,30 @@ class _Pool:
         wall = self.walls.get(i, 0.0) + sum(r["wall_s"] for r in others) + \
             time.perf_counter() - t0
         prog.store.finish(wall)
-        write_outputs(net.scene, net.out, doc, wall)
+        write_outputs(net.scene, net.out, doc, wall, metrics=False)
         status = "failed" if doc["error"] else "complete"
         net.progress(f"{status} ({wall:.1f} s of work over the ranks)")
-        return {"status": status, "error": doc["error"]}
+        return {"status": status, "error": doc["error"], "document": True}
+
+    def metrics(self, task: Task) -> dict | None:
+        """A network's metrics.json from its files; None, or its error (never raises)."""
+        from fenics_fiber.analysis.run_metrics import evaluate_run
+        net = self.nets[int(task.name.split("/")[0])]
+        try:
+            evaluate_run(net.out)
+        except Exception:     # noqa: BLE001 - this network fails, the others go on
+            crash = traceback.format_exc()
+            net.progress(f"FAILED (metrics): {crash.strip().splitlines()[-1]}")
+            return {"message": crash.strip().splitlines()[-1], "traceback": crash}
+        return None
+
+
+def _expected_metrics(net: Network) -> float:
+    """A network's metrics' expected cost: its number of saved states (what they read)."""
+    try:
+        return float(len(read_json(net.out / "results.json", "results")["states"]))
+    except (DamagedFile, KeyError, TypeError):
+        return 1.0
 
 
 def _expected(net: Network) -> dict:

@@ -29,9 +29,10 @@ def execute(scene: Scene, out_dir: Path, comm, progress, step_progress=None) -> 
     return write_outputs(scene, out_dir, result, time.perf_counter() - t0)
 
 
-def write_outputs(scene: Scene, out_dir: Path, result: dict, wall: float) -> dict:
-    """results.json of a solved run (its wall time `wall` [s]) and, for a network, its
-    metrics.json; returns results.json's content."""
+def write_outputs(scene: Scene, out_dir: Path, result: dict, wall: float,
+                  metrics: bool = True) -> dict:
+    """results.json of a solved run (its wall time `wall` [s]) and, for a network and if
+    `metrics`, its metrics.json; returns results.json's content."""
     from fenics_fiber.io.files import write_json
     from fenics_fiber.io.results import results_document
     resolved = scene.to_dict()
@@ -39,7 +40,7 @@ def write_outputs(scene: Scene, out_dir: Path, result: dict, wall: float) -> dic
     # this process's peak so far (in a study rank: the largest of the seeds it has run)
     doc["timing"]["peak_rss_mib"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     doc = write_json(out_dir / "results.json", doc)
-    if resolved["geometry"]["type"] == "network":
+    if metrics and resolved["geometry"]["type"] == "network":
         from fenics_fiber.analysis.run_metrics import evaluate_run
         evaluate_run(out_dir)
     return doc
