@@ -80,6 +80,7 @@ class _Pool:
     def __init__(self, nets: list[Network]):
         self.nets = nets
         self.progs, self.owned, self.walls, self.crashes = {}, [], {}, {}
+        self.contractions = {}  # network index -> its finished contraction's record
         self.tasks = {}         # task name -> (network index, level or None)
 
     def order(self) -> list[Task]:
@@ -121,7 +122,9 @@ class _Pool:
                 if prog is None:
                     prog = self.progs[i] = NetworkProgram(
                         net.scene.to_dict(), net.out, MPI.COMM_SELF, net.progress, writer=False)
-                prog.recover(level, self._contraction(prog))
+                if i not in self.contractions:     # read and verified once per rank
+                    self.contractions[i] = self._contraction(prog)
+                prog.recover(level, self.contractions[i])
             except Exception:     # noqa: BLE001
                 self.crashes[i] = traceback.format_exc()
         self.walls[i] = self.walls.get(i, 0.0) + time.perf_counter() - t0

@@ -157,13 +157,17 @@ def _pooled(studies: list[StudySpec], named: dict, comm, progress, label, tally)
     finished earlier)."""
     from fenics_fiber.experiment.branch_pool import Network, run_networks
     rank, nets, keys, mine = comm.rank, [], [], []
-    for i, seed in named.values():
+    # which seeds are finished: verified once (rank 0), the same answer on every rank
+    done = comm.bcast([unfinished(studies[i].out / f"seed_{seed}",
+                                  seed_scene(studies[i].scene, seed)) is None
+                       for i, seed in named.values()] if rank == 0 else None, root=0)
+    for (i, seed), finished in zip(named.values(), done):
         st = studies[i]
         scene, run_dir = seed_scene(st.scene, seed), st.out / f"seed_{seed}"
 
         def say(line, i=i, seed=seed):
             progress(f"[rank {rank}] {label(i)}seed {seed}: {line.strip()}")
-        if unfinished(run_dir, scene) is None:
+        if finished:
             if rank == 0:
                 say("finished earlier, skipped")
                 mine.append((i, {"seed": seed, "status": "complete", "skipped": True}))

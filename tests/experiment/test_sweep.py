@@ -109,3 +109,17 @@ def test_figures_of_a_sweep(serial, tmp_path):
     names = {p.name for p in written}
     assert "sweep_xi_vs_material.EI.png" in names and "sweep_xi_vs_material.EI.pdf" in names
     assert all(p.stat().st_size > 1000 for p in written)
+
+
+def test_a_damaged_sweep_json_is_named_and_not_used(serial, tmp_path):
+    out = tmp_path / "damaged"
+    shutil.copytree(serial, out)
+    path = out / "sweep.json"
+    path.write_text(path.read_text().replace('"material.EI": 0.0004', '"material.EI": 0.0005'))
+    with pytest.raises(FenicsFiberError) as err:
+        ff.open_sweep(out)
+    assert str(path) in str(err.value) and "checksum" in str(err.value)
+    r = subprocess.run([sys.executable, "-m", "fenics_fiber.cli", "figures", str(out)],
+                       capture_output=True, text=True, cwd=ROOT)
+    assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1
+    assert str(path) in r.stderr and not (out / "figures").exists()
