@@ -12,15 +12,16 @@ setup:
 test: setup
 	@tools/run-tests.sh
 
-# the paper's study, reduced: 2 networks x 3 levels on 2 MPI ranks, then its figures
+# the paper's study, reduced: 2 networks x 3 levels on 2 MPI ranks, then its figures and a movie
 demo: setup
 	$(MPIRUN) $(FF) study scenes/paper.toml --set "study.seeds=[1, 2]" \
 	    --set "load.levels=[0.2, 0.4, 0.6]" --out out/demo/study
 	$(FF) figures out/demo/study
+	$(FF) movie out/demo/study/seed_1
 	$(PY) demos/render_network.py out/demo/study/seed_1 --level 0.6
 	$(PY) demos/render_beam.py --out out/demo/cantilever
 
-# the full study: 8 networks x 13 levels (about 5 min on 2 ranks here), then its figures
+# the full study: 8 networks x 13 levels (about 2.5 min on 2 ranks here), then its figures
 study: setup
 	$(MPIRUN) $(FF) study scenes/paper.toml --out out/study
 	$(FF) figures out/study

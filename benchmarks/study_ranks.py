@@ -1,8 +1,8 @@
 """A study on K MPI ranks, its seeds' branches as tasks (experiment/branch_pool.py): the
 makespan against the work it scheduled (the seeds' own solve times, each the sum of its
-tasks) divided by K, and that work's critical path (the slowest seed's setup, contraction and
-longest recovery). Prints a table, writes JSON; the study directory keeps the measured task
-times for benchmarks/schedule.py.
+tasks, and their metrics' times) divided by K, and that work's critical path (the slowest
+seed's setup, contraction and longest recovery). Prints a table, writes JSON; the study
+directory keeps the measured task times for benchmarks/schedule.py.
 Usage: python benchmarks/study_ranks.py [--ranks 2] [--out out/bench] [--set KEY=VALUE ...]
   e.g. --set network.generator=lab --set "study.seeds=[1001, 1002, ..., 1008]"
 """
@@ -40,7 +40,10 @@ def main():
     subprocess.run(cmd, check=True, capture_output=True, text=True)
     wall = time.perf_counter() - t0
     study = json.loads((out / "study.json").read_text())
-    work = {s: p["timing"]["total"] for s, p in study["provenance"].items()}
+    # a seed's work: its tasks' solve time summed over the ranks, and its metrics
+    work = {s: p["timing"]["total"] + json.loads(
+        (out / f"seed_{s}" / "metrics.json").read_text())["wall_s"]
+        for s, p in study["provenance"].items()}
     costs, after, _ = study_tasks(out, 1)
     sim = simulate_graph(costs, after, args.ranks)
     row = {"ranks": args.ranks, "sets": args.set, "seeds": len(work),

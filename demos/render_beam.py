@@ -1,8 +1,9 @@
 """Demo: the large-deflection cantilever (PL^2/EI = 10), solved, written to XDMF and rendered.
 
 Runs scenes/cantilever.toml with load.alpha = 10 through the Python API (fenics_fiber.run),
-then reads the XDMF time series back with pyvista and draws every accepted load step's deformed beam off-screen into
-OUT/cantilever.png (colour: axial force). Usage: python demos/render_beam.py --out DIR
+then reads the XDMF time series back with pyvista and draws every accepted load step's
+deformed beam off-screen into OUT/cantilever.png (colour: axial force).
+Usage: python demos/render_beam.py --out DIR
 """
 import argparse
 import os

@@ -9,7 +9,7 @@ The Python interface (the command line is a thin layer over it):
     r.states[-1].energy                     # typed records of results.json
     ff.open_run("out/x")                    # the same run read back, verified
 """
-from fenics_fiber.api import figures, load_scene, run, study, sweep
+from fenics_fiber.api import figures, load_scene, movie, run, study, sweep
 from fenics_fiber.errors import FenicsFiberError
 from fenics_fiber.io.run_files import Run, State, open_run
 from fenics_fiber.io.study_files import Study, Sweep, open_study, open_sweep
@@ -17,5 +17,5 @@ from fenics_fiber.typed_scene import Scene
 from fenics_fiber.version import __version__
 
 __all__ = ["FenicsFiberError", "Run", "Scene", "State", "Study", "Sweep", "figures",
-           "load_scene", "open_run", "open_study", "open_sweep", "run", "study", "sweep",
+           "load_scene", "movie", "open_run", "open_study", "open_sweep", "run", "study", "sweep",
            "__version__"]

@@ -207,5 +207,16 @@ def figures(study_dir: str | Path) -> list[Path]:
         return draw_all(path)
 
 
+def movie(run_dir: str | Path, out: str | Path | None = None, *, level: float | None = None,
+          fps: int = 8, window: float = 5.0) -> Path:
+    """An animated GIF of a finished network run: the contraction to `level` (default the
+    highest recovered) and the recovery from it, one frame per saved state, fibers coloured
+    by axial force (analysis/movie.py); default RUN/movie_<level>.gif. Returns its path."""
+    from fenics_fiber.analysis.movie import write_movie
+    Run(run_dir)                # verified before the lock is taken
+    with holding(Path(run_dir)):
+        return write_movie(run_dir, out, level=level, fps=fps, window=window)
+
+
 def _stderr(line: str):
     print(line, file=sys.stderr, flush=True)

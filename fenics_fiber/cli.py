@@ -62,6 +62,14 @@ def _parser() -> argparse.ArgumentParser:
     mt = sub.add_parser("metrics", help="recompute one network run's metrics.json from its "
                         "saved states (nothing is re-solved)")
     mt.add_argument("run_dir", help="directory written by `fenics-fiber run` (a network scene)")
+    mv = sub.add_parser("movie", help="an animated GIF of a network run: the contraction to a "
+                        "level and the recovery from it, fibers coloured by axial force")
+    mv.add_argument("run_dir", help="directory written by `fenics-fiber run` (a network scene)")
+    mv.add_argument("--level", type=float, help="the recovery shown (default: the highest)")
+    mv.add_argument("--out", help="the GIF (default RUN_DIR/movie_<level>.gif)")
+    mv.add_argument("--fps", type=int, default=8, help="frames per second (default 8)")
+    mv.add_argument("--window", type=float, default=5.0,
+                    help="half the side of the square shown, L_f (default 5)")
     sub.add_parser("scene-keys", help="print the scene key reference (markdown)")
     return p
 
@@ -235,6 +243,11 @@ def _command(args) -> int:
         return sweep_command(args.scene, args.vary, args.set, args.out)
     if args.command == "figures":
         return figures_command(args.study_dir)
+    if args.command == "movie":
+        path = api.movie(args.run_dir, args.out, level=args.level, fps=args.fps,
+                         window=args.window)
+        print(f"movie: wrote {path}")
+        return 0
     if args.command == "metrics":
         return metrics_command(args.run_dir)
     return run_command(args.scene, args.set, args.out)

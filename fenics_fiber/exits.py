@@ -40,8 +40,8 @@ def report_errors(action, prog: str = "fenics-fiber") -> int:
                 if err.errno == errno.ENOSPC else "")
         return _error(prog, f"{where}{err.strerror or err}{hint}")
     except MemoryError:
-        return _error(prog, "out of memory (the run is larger than this machine; see README, "
-                      "known limits)")
+        return _error(prog, "out of memory (the run is larger than this machine; see "
+                      "docs/limits.md)")
     except Terminated:
         return _stopped(f"{prog}: terminated (SIGTERM); rerun the same command to resume", 143)
     except KeyboardInterrupt:

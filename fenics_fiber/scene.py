@@ -365,7 +365,7 @@ def load(path: str | Path, overrides: list[str] = ()) -> dict:
 
 
 def reference_text() -> str:
-    """Markdown table of every scene key (for README's scene reference)."""
+    """Markdown table of every scene key (for docs/scene-reference.md)."""
     rows = ["| key | default | allowed | meaning |", "|---|---|---|---|"]
     for sec, fields in SCHEMA.items():
         for key, f in fields.items():

@@ -1,6 +1,7 @@
 """A validated scene as typed, read-only sections: `scene.network.seed`,
 `scene.mechanisms.plasticity.enabled`. The section classes are generated from the one schema
-(`scene_schema.SCHEMA`: keys, defaults, ranges and docs); a Scene is made only by validating (a file,
+(`scene_schema.SCHEMA`: keys, defaults, ranges and docs); a Scene is made only by validating
+(a file,
 a dict, or `replace` of another Scene), so every Scene is a scene the command line accepts."""
 from __future__ import annotations
 

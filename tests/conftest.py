@@ -46,6 +46,23 @@ def run_scene(tmp_path):
     return run
 
 
+def cli_in_process(*args, cwd=ROOT):
+    """`fenics-fiber ARGS` in this process (cli.main), as a CompletedProcess: its exit status
+    and what it printed on stdout and stderr. For refusals, which end before anything is
+    solved; the subprocess smoke tests keep the no-traceback guarantee of a real process."""
+    import contextlib
+    import io
+    import subprocess
+    from fenics_fiber.cli import main
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.chdir(cwd), contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        try:
+            code = main([str(a) for a in args])
+        except SystemExit as stop:          # argparse's usage errors
+            code = stop.code
+    return subprocess.CompletedProcess(args, code, out.getvalue(), err.getvalue())
+
+
 def run_cli(scene_name: str, out, sets) -> dict:
     """`fenics-fiber run scenes/<scene_name>.toml --set S ... --out out` in a subprocess,
     asserting exit 0; returns its results.json."""
@@ -59,8 +76,9 @@ def run_cli(scene_name: str, out, sets) -> dict:
     return json.loads((Path(out) / "results.json").read_text())
 
 
-# What two runs must share (README, "Reproducibility"). One code path on one machine (a rerun,
-# a resume, a branch recomputed from its files, a saved network) is bitwise: compare with ==.
+# What two runs must share (docs/reliability.md, "Reproducibility"). One code path on one
+# machine (a rerun, a resume, a branch recomputed from its files, a saved network) is
+# bitwise: compare with ==.
 # Two code paths that compute the same numbers with other kernels or in another order (the
 # elastic model against one with a mechanism out of reach) agree to round-off, on any CPU:
 ROUNDOFF = 1e-12        # states, energies, displacements, metrics: of the largest in the run

@@ -7,7 +7,7 @@ import subprocess
 import sys
 
 import pytest
-from conftest import ENV_BEFORE_MPI, ROOT, SCENES
+from conftest import ENV_BEFORE_MPI, ROOT, SCENES, cli_in_process
 
 from fenics_fiber.io.files import write_json
 
@@ -162,7 +162,14 @@ def test_empty_scene_is_refused(tmp_path):
 def test_values_out_of_range(tmp_path, override, key):
     sets = sum((["--set", o] for o in ([override] if isinstance(override, str)
                                           else override)), [])
-    refused(cli("run", PAPER, *sets, "--out", tmp_path / "o"), f"'{key}'")
+    refused(cli_in_process("run", PAPER, *sets, "--out", tmp_path / "o"), f"'{key}'")
+    assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.parametrize("override,key", [("network.domain_size=inf", "network.domain_size"),
+                                          ("load.recover_order=sideways", "load.recover_order")])
+def test_a_value_out_of_range_in_a_real_process(tmp_path, override, key):
+    refused(cli("run", PAPER, "--set", override, "--out", tmp_path / "o"), f"'{key}'")
     assert not (tmp_path / "o").exists()
 
 
@@ -343,9 +350,16 @@ def test_bad_network_file(tmp_path, content, words):
     path = tmp_path / "net.geom.json"
     path.write_text(content if isinstance(content, str) else json.dumps(content))
     out = tmp_path / "o"
-    refused(cli("run", PAPER, "--set", f"network.file='{path}'", "--out", out), str(path),
-            words)
+    refused(cli_in_process("run", PAPER, "--set", f"network.file='{path}'", "--out", out),
+            str(path), words)
     assert not (out / "run.json").exists()
+
+
+def test_a_bad_network_file_in_a_real_process(tmp_path):
+    path = tmp_path / "net.geom.json"
+    path.write_text(json.dumps(dict(GOOD, segments=[[0, 1], [2, 2]])))
+    refused(cli("run", PAPER, "--set", f"network.file='{path}'", "--out", tmp_path / "o"),
+            str(path), "self-loop")
 
 
 def test_a_beam_on_several_mpi_ranks_is_one_line_not_a_traceback(tmp_path):

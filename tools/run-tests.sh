@@ -17,6 +17,8 @@ check() {  # pytest exit code -> ours; 5 (no test collected) is a failure here
     esac
 }
 
+.venv/bin/ruff check --quiet . || { echo "run-tests: ruff found the problems above" >&2; exit 1; }
+
 host="host (Debian $(cat /etc/debian_version))"
 host_v=$(.venv/bin/python -c "import dolfinx; print(dolfinx.__version__)")
 echo "run-tests: $host suite on dolfinx $host_v runs alongside the root's (log: $host_log)"

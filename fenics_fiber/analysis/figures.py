@@ -77,7 +77,8 @@ def mechanisms_text(s: dict) -> str:
 
 
 class Study:
-    """A study directory opened for drawing: its study.json (verified), radii, levels and colours."""
+    """A study directory opened for drawing: its study.json (verified), radii, levels and
+    colours."""
     def __init__(self, study_dir: Path):
         self.dir = Path(study_dir)
         self.doc = read_study(self.dir)

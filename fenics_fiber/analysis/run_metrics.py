@@ -8,6 +8,7 @@ fenics_fiber.metrics and docs/metrics.md.
 from __future__ import annotations
 
 import copy
+import time
 from dataclasses import replace
 from pathlib import Path
 
@@ -307,7 +308,9 @@ class RunMetrics:
 
 
 def evaluate_run(run_dir: Path) -> dict:
-    """Compute and write DIR/metrics.json; returns it."""
+    """Compute and write DIR/metrics.json (with `wall_s`, the seconds it took); returns it."""
     path = Path(run_dir) / "metrics.json"
     path.unlink(missing_ok=True)          # never leave stale metrics beside changed states
-    return write_json(path, RunMetrics(run_dir).evaluate())
+    t0 = time.perf_counter()
+    doc = RunMetrics(run_dir).evaluate()
+    return write_json(path, doc | {"wall_s": time.perf_counter() - t0})

@@ -12,7 +12,8 @@ network's model once, when it first takes one of its tasks (on COMM_SELF).
 When every task is done, each network is finished by the rank that contracted it: its program
 runs again, reusing every branch, and results.json is written, with the branches the other
 ranks computed listed in its invocation. Then every network's metrics.json (computed from its
-files alone, seconds each) is a task of a second pool, the most saved states first. Every state is the one-rank
+files alone, seconds each) is a task of a second pool, the most saved states first. Every
+state is the one-rank
 run's (bitwise on one machine): a branch depends only on its start state and the scene.
 """
 from __future__ import annotations

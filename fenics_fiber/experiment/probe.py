@@ -8,8 +8,8 @@ inclusions, X_i - c_i of its own inclusion times its strain ratio. The probe sti
 is the central difference (F(eps + d) - F(eps - d)) / 2d. The second difference of the stored
 energy, (W(eps + d) - 2 W(eps) + W(eps - d)) / d^2, is reported beside it: the two agree to
 O(d^2) on an elastic state (the energy is the stored one: of the fibers and of any
-cross-links; the probe has no dead loads). The probe states are certified like any state. They are not
-accepted states, so a mechanism's internal variables are not committed by them, and a probe
+cross-links; the probe has no dead loads). The probe states are certified like any state. They
+are not accepted states, so a mechanism's internal variables are not committed by them, and a probe
 reads the state out without changing it. Unlike the paper's k, the probe stiffness is defined
 on a recovered state with no defects.
 """

@@ -4,7 +4,8 @@
 varied values makes the variants; each variant is a study (its seeds, study.seeds) in
 DIR/<variant name>/ (a study directory: `figures` and `open_study` read it), and every seed of
 every variant is one task that the next free rank takes (experiment.study.run_studies). Rank 0
-then writes DIR/sweep.json (format io.study_files.SWEEP_FORMAT): the varied keys and, per variant, its values,
+then writes DIR/sweep.json (format io.study_files.SWEEP_FORMAT): the varied keys and, per
+variant, its values,
 directory, seeds and study levels. A rerun reuses every finished seed; a sweep extended by new
 values computes only the new variants.
 """

@@ -2,7 +2,8 @@
 directory (DIR/sweep.json and a study directory per variant), verified.
 
 A study directory is written by `fenics-fiber study`: study.json (format STUDY_FORMAT, with a
-checksum) and one run directory per seed; a sweep directory by `fenics-fiber sweep`. Everything that reads a study (figures, the
+checksum) and one run directory per seed; a sweep directory by `fenics-fiber sweep`.
+Everything that reads a study (figures, the
 reproduction tables, the benchmarks) reads it here, so a damaged, foreign or empty study is
 refused in one place with one line naming the file.
 """

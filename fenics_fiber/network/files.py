@@ -165,6 +165,7 @@ def _table(value, kind, name, bad) -> np.ndarray:
     if kind is int:
         frac = np.flatnonzero(np.isfinite(arr).all(axis=1) & (arr != np.round(arr)).any(axis=1))
         if len(frac) or not np.isfinite(arr).all():
-            raise bad(f"'{name}' entries must be integers, first bad {name}[{frac[0] if len(frac) else 0}]")
+            first = frac[0] if len(frac) else 0
+            raise bad(f"'{name}' entries must be integers, first bad {name}[{first}]")
         return arr.astype(np.int64)
     return arr

@@ -209,8 +209,8 @@ def generate(p: dict) -> Network:
     `density` is the realised node density (nodes per L_f^2 of the cropped domain): the
     length rescale and the crop change it, so the number of generated nodes is corrected
     multiplicatively, pass by pass (at most 5), until it is within 3%; the closest pass is kept
-    and must be within max(5%, 2/sqrt(nodes)). A density that this construction cannot reach (sparse networks need long links, which the rescale compresses)
-    is refused.
+    and must be within max(5%, 2/sqrt(nodes)). A density that this construction cannot reach
+    (sparse networks need long links, which the rescale compresses) is refused.
     """
     target = p["density"]
     generation_density, best = target, None

@@ -1,5 +1,5 @@
 """The Notbohm lab's 2D simulated-annealing network generator, written from its published
-description (README, "Networks"), vectorised where the result does not change in law.
+description (docs/making-networks.md), vectorised where the result does not change in law.
 
 In the lab's units (a square of side `lab_size`, centred on the origin):
 1. N = round(rho lx ly) nodes; 2 (NBx + NBy) of them, NBx = round(N / 2 lx), placed uniformly

@@ -32,7 +32,8 @@ BOUNDARY_GROUP = 2
 
 @dataclass
 class NetworkMeshes:
-    """The dolfinx meshes of a network: fibers (with cell and vertex tags) and the inclusion disk."""
+    """The dolfinx meshes of a network: fibers (with cell and vertex tags) and the inclusion
+    disk."""
     fibers: object            # dolfinx 1D mesh in 2D
     fiber_cells: object       # cell tags: segment index + 1
     fiber_vertices: object    # vertex tags: ATTACHMENT_TAG at attachment nodes

@@ -1,5 +1,6 @@
 """Mechanisms on a 10 L_f network: off builds nothing; enabled out of reach gives the elastic
-results to round-off (other kernels: conftest.assert_same_to_roundoff); plasticity and cross-link formation are rate independent (the step halved
+results to round-off (other kernels: conftest.assert_same_to_roundoff); plasticity and
+cross-link formation are rate independent (the step halved
 twice); every branch starts from its start state's internal variables and links, also when
 recomputed from the files; links break at the critical force."""
 import json

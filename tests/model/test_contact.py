@@ -42,7 +42,8 @@ def refined_distance(a, b):
     """Distance of two curves: the dense minimum refined by L-BFGS-B on the squared
     distance (Nelder-Mead), over xi in [0, 1]^2."""
     xi = np.linspace(0, 1, 201)
-    pa, pb = curve_point(np.repeat(a[None], 201, 0), xi), curve_point(np.repeat(b[None], 201, 0), xi)
+    pa = curve_point(np.repeat(a[None], 201, 0), xi)
+    pb = curve_point(np.repeat(b[None], 201, 0), xi)
     k = np.argmin(((pa[:, None] - pb[None]) ** 2).sum(-1))
 
     def f(s):
