@@ -4,7 +4,7 @@ PY := .venv/bin/python
 FF := .venv/bin/fenics-fiber
 MPIRUN := mpirun $(if $(filter 0,$(shell id -u)),--allow-run-as-root,) -n 2
 
-.PHONY: setup test demo study bench fuzz clean
+.PHONY: setup test demo docs study bench fuzz clean
 
 setup:
 	@tools/setup.sh
@@ -20,6 +20,10 @@ demo: setup
 	$(FF) movie out/demo/study/seed_1
 	$(PY) demos/render_network.py out/demo/study/seed_1 --level 0.6
 	$(PY) demos/render_beam.py --out out/demo/cantilever
+
+# the documentation site (Sphinx, MyST; the demos run): out/docs/html/index.html
+docs: setup
+	@tools/build-docs.sh
 
 # the full study: 8 networks x 13 levels (about 2.5 min on 2 ranks here), then its figures
 study: setup

@@ -5,6 +5,8 @@ contention costs), the makespan the scheduling policy predicts from the serial t
 (experiment/tasks.simulate) and whether every state is bitwise the serial run's. Prints a
 table, writes JSON.
 Usage: python benchmarks/branch_ranks.py [--out DIR] [--seed 1] [--ranks 2]
+(more ranks than cores run oversubscribed and unbound: what the scheduler does with too many
+ranks, not a speed-up this machine can show)
 """
 import argparse
 import json
@@ -23,13 +25,15 @@ ROOT = Path(__file__).resolve().parent.parent
 
 
 def program(out: Path, seed: int, ranks: int, binding: str | None = None) -> dict:
+    """One run of the program on `ranks` ranks (more ranks than cores: oversubscribed)."""
     cmd = [sys.executable, "-m", "fenics_fiber.cli", "run", str(ROOT / "scenes/paper.toml"),
            "--set", "output.xdmf=false", "--set", f"network.seed={seed}",
            "--out", str(fresh(out))]
     if ranks > 1:
         cmd = [shutil.which("mpirun"), "-n", str(ranks)] + \
             (["--allow-run-as-root"] if os.geteuid() == 0 else []) + \
-            (["--bind-to", binding] if binding else []) + cmd
+            (["--bind-to", binding] if binding else []) + \
+            (["--oversubscribe"] if ranks > os.cpu_count() else []) + cmd
     t0 = time.perf_counter()
     subprocess.run(cmd, check=True, capture_output=True, text=True)
     wall = time.perf_counter() - t0
@@ -54,7 +58,8 @@ def main():
     rows = []
     # Open MPI binds each rank to a core by default; --bind-to none leaves placement to the
     # kernel (on this VM the faster of the two)
-    for binding in ("core", "none"):
+    # (more ranks than cores cannot be bound one to a core: unbound only)
+    for binding in ("core", "none") if args.ranks <= os.cpu_count() else ("none",):
         parallel = program(base / f"ranks_{args.ranks}_{binding}", args.seed, args.ranks,
                            binding)
         rows.append({"seed": args.seed, "ranks": args.ranks, "binding": binding,
@@ -76,7 +81,8 @@ def main():
               f"{r['recoveries_on_ranks_s']:>15.1f}{r['predicted_recovery_makespan_s']:>10.1f}"
               f"{str(r['bitwise_same_states']):>8}")
     Path(args.out).mkdir(parents=True, exist_ok=True)
-    (Path(args.out) / "branch_ranks.json").write_text(json.dumps(rows, indent=1))
+    name = "branch_ranks.json" if args.ranks == 2 else f"branch_ranks_{args.ranks}.json"
+    (Path(args.out) / name).write_text(json.dumps(rows, indent=1))
 
 
 if __name__ == "__main__":

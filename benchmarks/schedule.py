@@ -3,12 +3,13 @@ replayed through greedy list scheduling (fenics_fiber/experiment/tasks.py) for P
 ranks. Prints a table, writes JSON.
 
 The task times are read from each seed's results.json of a study directory:
-- `seeds`: one task per seed, its whole solve (timing.total), as `study` and `sweep` schedule
-  seeds today;
+- `seeds`: one task per seed, its whole solve (timing.total) and metrics, as `study` and
+  `sweep` scheduled seeds before the branch pool;
 - `branches`: per seed one task for its setup and contraction (network generation, mesh,
   compile, the contraction's wall time), one per recovery, each needing its seed's
-  contraction, and one for the rest of its solve once its branches are done (the document,
-  probes): the task graph of a pool whose tasks are branches. The scheduler takes the
+  contraction, one for the rest of its solve once its branches are done (the document,
+  probes), and one for its metrics (metrics.json `wall_s`, where it was measured): the task
+  graph of the branch pool. The scheduler takes the
   ready task with the longest chain after it (bottom level) first.
 A sweep of V variants is V copies of the study's tasks (the same measured times: an
 assumption, since variants differ in cost). Lower bound: max(total / P, critical path); for
@@ -24,6 +25,7 @@ Usage: python benchmarks/schedule.py STUDY_DIR [--variants 3] [--out out/bench]
 """
 import argparse
 import json
+import os
 import sys
 from pathlib import Path
 
@@ -33,8 +35,9 @@ from fenics_fiber.io.study_files import open_study
 RANKS = (1, 2, 4, 8, 16, 32, 64, 128, 256, 512, 1024)
 
 
-def seed_tasks(results: dict, prefix: str) -> tuple[dict, dict, float]:
-    """(branch-task costs, their prerequisites, the seed's whole solve time) of one seed."""
+def seed_tasks(results: dict, prefix: str, metrics_s: float = 0.0) -> tuple[dict, dict, float]:
+    """(branch-task costs, their prerequisites, the seed's whole time) of one seed; its
+    metrics (metrics_s, measured: metrics.json wall_s) are a task after its finish."""
     timing = results["timing"]
     setup = sum(timing.get(k, 0.0) for k in ("generate", "mesh", "compile"))
     costs, after = {}, {}
@@ -48,7 +51,10 @@ def seed_tasks(results: dict, prefix: str) -> tuple[dict, dict, float]:
     # the rest of the solve (the document from the records, probes) once every branch is done
     costs[f"{prefix}/finish"] = max(timing["total"] - sum(costs.values()), 0.0)
     after[f"{prefix}/finish"] = [n for n in costs if n != f"{prefix}/finish"]
-    return costs, after, timing["total"]
+    if metrics_s:
+        costs[f"{prefix}/metrics"] = metrics_s
+        after[f"{prefix}/metrics"] = [f"{prefix}/finish"]
+    return costs, after, timing["total"] + metrics_s
 
 
 def study_tasks(study_dir: Path, variants: int) -> tuple[dict, dict, dict]:
@@ -58,8 +64,10 @@ def study_tasks(study_dir: Path, variants: int) -> tuple[dict, dict, dict]:
     costs, after, seeds = {}, {}, {}
     for v in range(variants):
         for seed in st.completed_seeds:
-            doc = json.loads((st.directory / f"seed_{seed}" / "results.json").read_text())
-            c, a, total = seed_tasks(doc, f"v{v}/seed_{seed}")
+            run = st.directory / f"seed_{seed}"
+            doc = json.loads((run / "results.json").read_text())
+            metrics = json.loads((run / "metrics.json").read_text()).get("wall_s", 0.0)
+            c, a, total = seed_tasks(doc, f"v{v}/seed_{seed}", metrics)
             costs |= c
             after |= a
             seeds[f"v{v}/seed_{seed}"] = total
@@ -82,18 +90,23 @@ def table(costs: dict, after: dict, seeds: dict) -> list[dict]:
 
 
 def check(run_dir: Path, measured: Path) -> list[dict]:
-    """Predicted against measured wall times of one network on 1 and K ranks."""
+    """Predicted against measured wall times of one network on 1 and K ranks: predicted for
+    K cores, and for the cores this machine has (K ranks on fewer cores share them: the
+    simulation with min(K, cores) ranks)."""
     doc = json.loads((run_dir / "results.json").read_text())
     b = {x["name"]: x["wall_s"] for x in doc["branches"]}
     rows = []
     for m in json.loads(measured.read_text()):
         outside = m["serial_s"] - sum(b.values())
         recoveries = [Task(n, float(n.split("_")[1])) for n in b if n != "contraction"]
-        sim = simulate([b[t.name] for t in longest_first(recoveries)], m["ranks"])
-        predicted = outside + b["contraction"] + sim["makespan"]
+        durations = [b[t.name] for t in longest_first(recoveries)]
+        predicted, on_cores = (outside + b["contraction"] + simulate(durations, p)["makespan"]
+                               for p in (m["ranks"], min(m["ranks"], os.cpu_count())))
         rows.append({"ranks": m["ranks"], "binding": m["binding"], "serial_s": m["serial_s"],
                      "measured_s": m["parallel_s"], "predicted_s": predicted,
-                     "predicted_over_measured": predicted / m["parallel_s"]})
+                     "predicted_over_measured": predicted / m["parallel_s"],
+                     "cores": os.cpu_count(), "predicted_on_cores_s": on_cores,
+                     "predicted_on_cores_over_measured": on_cores / m["parallel_s"]})
     return rows
 
 
@@ -103,7 +116,8 @@ def main():
     ap.add_argument("--variants", type=int, default=3)
     ap.add_argument("--out", type=Path, default=Path("out/bench"))
     ap.add_argument("--check", type=Path, help="a serial run directory of one network")
-    ap.add_argument("--measured", type=Path, help="branch_ranks.json of that run")
+    ap.add_argument("--measured", type=Path, action="append", default=[],
+                    help="branch_ranks*.json of that run (repeat for 2 and 4 ranks)")
     args = ap.parse_args()
     report = {"study": str(args.study_dir)}
     for label, v in (("study", 1), (f"sweep of {args.variants}", args.variants)):
@@ -124,14 +138,16 @@ def main():
     if args.check:
         if not args.measured:
             sys.exit("schedule.py: --check needs --measured (branch_ranks.json)")
-        report["validation"] = check(args.check, args.measured)
-        print("| ranks | binding | serial [s] | measured [s] | predicted [s] | "
+        report["validation"] = [row for m in args.measured for row in check(args.check, m)]
+        print("| ranks | binding | serial [s] | measured [s] | predicted, K cores [s] | "
+              "predicted / measured | predicted, this machine's cores [s] | "
               "predicted / measured |")
-        print("|---|---|---|---|---|---|")
+        print("|---|---|---|---|---|---|---|---|")
         for r in report["validation"]:
             print(f"| {r['ranks']} | {r['binding']} | {r['serial_s']:.1f} | "
                   f"{r['measured_s']:.1f} | {r['predicted_s']:.1f} | "
-                  f"{r['predicted_over_measured']:.3f} |")
+                  f"{r['predicted_over_measured']:.3f} | {r['predicted_on_cores_s']:.1f} | "
+                  f"{r['predicted_on_cores_over_measured']:.3f} |")
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "schedule.json").write_text(json.dumps(report, indent=1))
 

@@ -74,6 +74,19 @@ def _parser() -> argparse.ArgumentParser:
     return p
 
 
+def reference_text() -> str:
+    """Markdown of every command's --help, at 100 columns (docs/cli-reference.md)."""
+    import os
+    from unittest import mock
+    with mock.patch.dict(os.environ, {"COLUMNS": "100"}):
+        parser = _parser()
+        subs = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+        parts = [("fenics-fiber", parser)] + [(f"fenics-fiber {name}", p)
+                                              for name, p in subs.choices.items()]
+        return "\n".join(f"## `{name}`\n\n```text\n{p.format_help().rstrip()}\n```\n"
+                         for name, p in parts)
+
+
 def run_command(scene_path: str, overrides: list[str], out: str) -> int:
     """`fenics-fiber run`: one scene into DIR (results.json, states, XDMF; a network run also
     metrics.json); exit 0, or 3 when a load could not be passed. Under `mpirun -n K` a

@@ -71,7 +71,7 @@ class Scene:
         return cls(schema.resolve(copy.deepcopy(data)))
 
     def replace(self, **changes) -> Scene:
-        """A validated variant: replace(**{"network.seed": 3, "load.levels": [0.2, 0.4]})."""
+        """A validated variant: ``replace(**{"network.seed": 3, "load.levels": [0.2, 0.4]})``."""
         texts = _override_texts(changes)
         data = self.to_dict()
         for text in texts:

@@ -111,3 +111,21 @@ def test_links_and_joints_need_the_p2_cells(mechanism, degree):
     # found by the fuzzing: the contact search and the welds take 3 nodes per cell
     with pytest.raises(scene.SceneError, match="model.degree.*need model.degree = 2"):
         scene.load(SCENES / "paper.toml", [*mechanism, f"model.degree={degree}"])
+
+
+def test_the_command_line_reference_doc_is_current():
+    """Every command, option and help text of the parser is in docs/cli-reference.md (words
+    compared with whitespace folded: argparse wraps differently from one Python to another)."""
+    import argparse
+
+    from fenics_fiber.cli import _parser
+    doc = " ".join((ROOT / "docs" / "cli-reference.md").read_text().split())
+    parser = _parser()
+    subs = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    for name, sub in subs.choices.items():
+        assert f"## `fenics-fiber {name}`" in doc, "run tools/scene-doc.sh"
+        for action in sub._actions:
+            for flag in action.option_strings:
+                assert flag in doc, (name, flag)
+            if action.help and action.help != argparse.SUPPRESS and "%(" not in action.help:
+                assert " ".join(action.help.split()) in doc, (name, action.help)

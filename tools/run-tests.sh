@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
-# The test command: the suite on the host's dolfinx and, side by side (each half is mostly one
-# process; a machine has two cores or more), inside a cached root of the other Debian release
-# (dolfinx 0.5.2 <-> 0.9.0). The root's output streams; the host's follows when both are done.
+# The test command: ruff, then the suite on the host's dolfinx and the documentation build
+# (its demos run) and, side by side (each half is mostly one process; a machine has two cores
+# or more), inside a cached root of the other Debian release (dolfinx 0.5.2 <-> 0.9.0). The root's output streams; the host's follows when both are done.
 # Fails if either half fails or collects no test.
 set -uo pipefail
 cd "$(dirname "$0")/.."
@@ -13,6 +13,7 @@ check() {  # pytest exit code -> ours; 5 (no test collected) is a failure here
     case "$1" in
         0) return 0 ;;
         5) echo "run-tests: $2: pytest collected no test" >&2; return 1 ;;
+        9) echo "run-tests: $2: the documentation build (make docs) failed" >&2; return 1 ;;
         *) echo "run-tests: $2: tests failed (pytest exit $1)" >&2; return 1 ;;
     esac
 }
@@ -22,7 +23,9 @@ check() {  # pytest exit code -> ours; 5 (no test collected) is a failure here
 host="host (Debian $(cat /etc/debian_version))"
 host_v=$(.venv/bin/python -c "import dolfinx; print(dolfinx.__version__)")
 echo "run-tests: $host suite on dolfinx $host_v runs alongside the root's (log: $host_log)"
-.venv/bin/python -m pytest -q "$@" >"$host_log" 2>&1 &
+# the host also builds the documentation site after its tests (the literate demos run there)
+( .venv/bin/python -m pytest -q "$@"; rc=$?; tools/build-docs.sh || exit 9; exit $rc ) \
+    >"$host_log" 2>&1 &
 host_pid=$!
 trap 'kill "$host_pid" 2>/dev/null' EXIT
 

@@ -3,9 +3,10 @@ frame per saved state, as an animated GIF (matplotlib, Agg, and Pillow: no displ
 
 Fibers are drawn deformed (each P2 cell as its two halves), coloured by their axial force
 (segment average of EA eps, in units of EA; blue compression, red tension, one symmetric scale
-for every frame, linear within 1e-3 of the largest force and logarithmic beyond); each inclusion is drawn at its current radius (1 - its strain) D/2; the
-corner says the branch, eps_r and whether the state is certified; the footer names the solver
-and settings. Lengths in L_f, the window centred on the first inclusion."""
+for every frame, linear within 1e-3 of the largest force and logarithmic beyond); each
+inclusion is drawn at its current radius (1 - its strain) D/2; the corner says the branch,
+eps_r and whether the state is certified; the footer names the solver and settings.
+Lengths in L_f, the window centred on the first inclusion."""
 from __future__ import annotations
 
 import os
@@ -66,7 +67,8 @@ def write_movie(run_dir: str | Path, out: str | Path | None = None, *,
     """Write the movie of a finished network run (default RUN/movie_<level>.gif); returns
     its path. window: half the side of the square shown [L_f]."""
     if fps < 1 or not window > 0:
-        raise MovieError(f"movie: {'--fps must be at least 1' if fps < 1 else '--window must be > 0'}")
+        raise MovieError("movie: --fps must be at least 1" if fps < 1 else
+                         "movie: --window must be > 0")
     run = Run(run_dir)
     level, states = movie_states(run, level)
     out = Path(out) if out else run.directory / f"movie_{level:.2f}.gif"

@@ -3,7 +3,8 @@
 Reads DIR/results.json (the states and their files) and DIR/fibers.npz; solves nothing. For
 each level: the contracted state (last contraction state at eps_r = level), the recovered
 state (last state of the recovery from that level) and the recovery path. Definitions in
-fenics_fiber.metrics and docs/metrics.md.
+fenics_fiber.metrics and docs/metrics.md. Over the ranks of a communicator (a run on K
+ranks) the levels are shared out, each computed by the same code as on one rank.
 """
 from __future__ import annotations
 
@@ -16,6 +17,7 @@ import numpy as np
 
 from fenics_fiber.analysis import metrics as m
 from fenics_fiber.analysis.metrics import REGIONS
+from fenics_fiber.errors import FenicsFiberError
 from fenics_fiber.io.files import DamagedFile, load_arrays, read_json, write_json
 
 R_MAX = 8.0                    # L_f: extent of the radial profiles
@@ -47,8 +49,11 @@ class RunMetrics:
     """The metrics of one run directory from its verified results, fiber geometry and saved
     states, around its first inclusion (for_inclusion: around another one, the others being
     holes in the matrix)."""
-    def __init__(self, run_dir: Path):
+    def __init__(self, run_dir: Path, comm=None):
+        """comm: the ranks that share the levels' metrics (every rank gets every level);
+        None: this process alone."""
         self.dir = Path(run_dir)
+        self.comm = comm
         self.doc = read_json(self.dir / "results.json", "results")
         if "states" not in self.doc or "files" not in self.doc:
             raise DamagedFile(self.dir / "results.json", "not the results of a network run")
@@ -181,10 +186,29 @@ class RunMetrics:
         reference = self.doc["states"][0]
         out = {"reference": self.describe(ref) | {"flagged": reference["flagged"]}
                | ({"between": self.between(ref, ref)} if self.band else {}),
-               "levels": [self._level(states, level, ref)
-                          for level in sorted(set(self.doc["scene"]["load"]["levels"]))]}
+               "levels": self._levels(states, sorted(set(self.doc["scene"]["load"]["levels"])),
+                                      ref)}
         self._families(out)
         return out
+
+    def _levels(self, states, levels, ref) -> list[dict]:
+        """Every level's row, the levels dealt out over the ranks of self.comm (collective);
+        a failure on any rank fails every rank, with its line."""
+        comm = self.comm
+        if comm is None or comm.size == 1:
+            return [self._level(states, level, ref) for level in levels]
+        try:
+            mine, failure = {i: self._level(states, levels[i], ref)
+                             for i in range(comm.rank, len(levels), comm.size)}, None
+        except Exception as err:     # noqa: BLE001 - raised below, on every rank
+            mine, failure = {}, err
+        got = comm.allgather((mine, None if failure is None else str(failure)))
+        if failure is not None:
+            raise failure
+        if any(line is not None for _, line in got):
+            raise FenicsFiberError(next(line for _, line in got if line is not None))
+        rows = {i: row for part, _ in got for i, row in part.items()}
+        return [rows[i] for i in range(len(levels))]
 
     def between(self, st: m.FiberState, ref: m.FiberState) -> dict:
         """The matrix between each pair of inclusions ("1-2", ...) in the state: the order
@@ -307,10 +331,14 @@ class RunMetrics:
                         chi / chi0 if chi0 > CHI_FLOOR and chi > CHI_FLOOR else None)
 
 
-def evaluate_run(run_dir: Path) -> dict:
-    """Compute and write DIR/metrics.json (with `wall_s`, the seconds it took); returns it."""
+def evaluate_run(run_dir: Path, comm=None) -> dict | None:
+    """Compute and write DIR/metrics.json (with `wall_s`, the seconds it took); returns it.
+    On the ranks of `comm` (collective): the levels are shared out, rank 0 writes and returns
+    it, the others return None."""
     path = Path(run_dir) / "metrics.json"
-    path.unlink(missing_ok=True)          # never leave stale metrics beside changed states
+    writer = comm is None or comm.rank == 0
+    if writer:
+        path.unlink(missing_ok=True)      # never leave stale metrics beside changed states
     t0 = time.perf_counter()
-    doc = RunMetrics(run_dir).evaluate()
-    return write_json(path, doc | {"wall_s": time.perf_counter() - t0})
+    doc = RunMetrics(run_dir, comm).evaluate()
+    return write_json(path, doc | {"wall_s": time.perf_counter() - t0}) if writer else None

@@ -28,6 +28,7 @@ from fenics_fiber.experiment.programs import (
     train_sweep,
 )
 from fenics_fiber.experiment.records import BranchRecord
+from fenics_fiber.io.files import read_json
 from fenics_fiber.io.xdmf import BeamXDMF
 from fenics_fiber.model.network import NetworkModel
 from fenics_fiber.network.cut import network_label
@@ -81,6 +82,7 @@ class NetworkProgram:
         fibers.npz); False for the other ranks of a run on several, which only solve
         branches into the claimed DIR."""
         self.scene, self.out, self.progress = scene, Path(out), progress
+        self.on_mark = None     # on_mark(record): after a branch's record is written at a mark
         self.t_start = time.perf_counter()
         self.levels = sorted(scene["load"]["levels"])
         # a bad network fails before DIR is claimed
@@ -156,8 +158,11 @@ class NetworkProgram:
                 all_states, counts, elapsed = so_far()
                 done = done + [{"load": mark, "n_states": len(all_states), "solver": counts,
                                 "wall_s": elapsed}]
-                self.store.write(self._record(name, phase, level, start_hash, "partial", None,
-                                              all_states, done, counts, elapsed, tags))
+                partial = self._record(name, phase, level, start_hash, "partial", None,
+                                       all_states, done, counts, elapsed, tags)
+                self.store.write(partial)
+                if self.on_mark is not None:
+                    self.on_mark(partial)
         except ContinuationError as err:
             error = err.to_dict()
             self.progress(f"  {name}: STOPPED: {err}")
@@ -304,6 +309,58 @@ SUMMARY_KEYS = ("eps_r", "energy", "residual", "newton_correction", "displacemen
                 "excess_length_2Lf", "tension_fraction_2Lf", "compression_fraction_2Lf")
 
 
+def _branches_on_ranks(prog: NetworkProgram, comm, say) -> list | None:
+    """The contraction (rank 0) and the recoveries as tasks over the ranks of `comm`; a
+    recovery is ready when the contraction has passed its level, and a free rank takes the
+    ready one expected longest first (its level: measured 0.3-18.5 s for 4-60% on the paper
+    scene; a finished one is reused at no cost). Returns, on rank 0, the recoveries each
+    other rank computed. Collective."""
+    from fenics_fiber.experiment.tasks import SharedInts, Task, longest_first, run_when_ready
+    levels, rank = prog.levels, comm.rank
+    ended = len(levels) + 1
+    passed = SharedInts(comm, 1)        # levels the contraction has passed; `ended` at its end
+    contraction = Task("contraction", levels[-1])   # (the expected cost, as a recovery's)
+    recoveries = longest_first([Task(f"recovery_{lv:.{LEVEL_DECIMALS}f}", lv) for lv in levels])
+    index = {t.name: i for i, t in enumerate(Task(f"recovery_{lv:.{LEVEL_DECIMALS}f}", lv)
+                                             for lv in levels)}
+    record = {}
+
+    def mark(rec: dict):
+        if rec["name"] == "contraction":
+            reached = sum(any(abs(s["eps_r"] - lv) < MARK_TOL for s in rec["states"])
+                          for lv in levels)
+            passed.add(0, reached - passed.get(0))
+
+    def ready(task: Task) -> bool:
+        if task is contraction:
+            return rank == 0
+        return passed.get(0) > index[task.name]
+
+    def work(task: Task):
+        if task is contraction:
+            prog.announce()
+            say(f"  the recoveries as tasks on {comm.size} ranks, each from when the "
+                "contraction passes its level")
+            prog.on_mark = mark
+            try:
+                record["contraction"] = prog.contract()
+            finally:
+                prog.on_mark = None
+                passed.add(0, ended - passed.get(0))
+            return None
+        start = record.get("contraction") or read_json(
+            prog.out / "branches" / "contraction.json", "branch record")
+        return prog.recover(levels[index[task.name]], start)
+
+    try:
+        done = run_when_ready(comm, [contraction] + recoveries, ready, work,
+                              lambda line: say(f"  {line}"))
+    finally:
+        passed.free()
+    return comm.gather([t.name for t, _ in done if t is not contraction] if rank else [],
+                       root=0)
+
+
 def _level_summary(r: dict) -> dict:
     """The results document's `recoveries` entry of one static recovery record."""
     events = r.get("events", [])
@@ -340,34 +397,24 @@ def parallel_branches(scene: dict) -> bool:
 
 
 def _run_on_ranks(scene: dict, out: Path, comm, progress, step_progress) -> dict | None:
-    """Rank 0 claims DIR and contracts; then every rank takes recoveries (tasks.run_tasks);
-    then rank 0 runs the program again, which reuses every branch, for the document."""
-    from fenics_fiber.experiment.tasks import Task, run_tasks
+    """Rank 0 claims DIR and contracts while the other ranks take recoveries, each as soon as
+    the contraction has passed its level (its start state is then on disk: the branch record
+    is written at every load mark); rank 0 joins them when the contraction ends. Then rank 0
+    runs the program again, which reuses every branch, for the document."""
     rank = comm.rank
     say = progress if rank == 0 else (lambda line: progress(f"[rank {rank}] {line.strip()}"))
     prog = NetworkProgram(scene, out, MPI.COMM_SELF, say, step_progress if rank == 0 else None,
                           writer=rank == 0)
-    contraction = None
-    if rank == 0 and parallel_branches(scene):
-        prog.announce()
-        say(f"  the recoveries as tasks on {comm.size} ranks")
-        contraction = prog.contract()
-    contraction = comm.bcast(contraction, root=0)
-    if contraction is not None:
-        # the expected cost of a recovery grows with its level (measured: 0.3-18.5 s for
-        # 4-60% on the paper scene); a finished one is reused at no cost
-        tasks = [Task(f"recovery_{level:.{LEVEL_DECIMALS}f}", level) for level in prog.levels]
-        levels = {t.name: level for t, level in zip(tasks, prog.levels)}
-        done = run_tasks(comm, tasks, lambda t: prog.recover(levels[t.name], contraction),
-                         lambda line: say(f"  {line}"))
-        computed = comm.gather([t.name for t, _ in done] if rank else [], root=0)
+    parallel = parallel_branches(scene)
+    if parallel:
+        computed = _branches_on_ranks(prog, comm, say)
     comm.Barrier()
     if rank != 0:
         return None
-    if contraction is not None:          # the document from the records: every branch reused
+    if parallel:                         # the document from the records: every branch reused
         prog.progress = lambda line: None
     doc = prog.run()
-    if contraction is not None:         # the recoveries the other ranks computed
+    if parallel:                        # the recoveries the other ranks computed
         inv = prog.store.invocation
         others = [name for names in computed for name in names]
         inv["computed"] += others

@@ -21,12 +21,33 @@ def execute(scene: Scene, out_dir: Path, comm, progress, step_progress=None) -> 
         from fenics_fiber.experiment import network_program
         result = network_program.run(resolved, out_dir, comm, progress=progress,
                                      step_progress=step_progress)
+        if comm.size > 1:                # rank 0 writes results.json, every rank the metrics
+            return _write_on_ranks(scene, out_dir, result, t0, comm)
         if result is None:
             return None
     else:
         from fenics_fiber.experiment import single_beam
         result = single_beam.run(resolved, out_dir, comm)
     return write_outputs(scene, out_dir, result, time.perf_counter() - t0)
+
+
+def _write_on_ranks(scene: Scene, out_dir: Path, result: dict | None, t0: float, comm):
+    """results.json by rank 0, then metrics.json with its levels shared over the ranks
+    (collective); rank 0 returns results.json's content, the others None."""
+    doc, failure = None, None
+    if comm.rank == 0:
+        try:
+            doc = write_outputs(scene, out_dir, result, time.perf_counter() - t0,
+                                metrics=False)
+        except BaseException as err:     # every rank must leave the collective below
+            failure = err
+    if not comm.bcast(failure is None, root=0):
+        if failure is not None:
+            raise failure
+        return None
+    from fenics_fiber.analysis.run_metrics import evaluate_run
+    evaluate_run(out_dir, comm)
+    return doc
 
 
 def write_outputs(scene: Scene, out_dir: Path, result: dict, wall: float,

@@ -132,6 +132,49 @@ def run_tasks(comm, tasks: Sequence[Task], work: Callable[[Task], object],
     return run_in_order(comm, longest_first(tasks), work, on_done)
 
 
+POLL_S = 0.05          # how often a rank with no ready task looks again [s]
+
+
+def run_when_ready(comm, order: Sequence[Task], ready: Callable[[Task], bool],
+                   work: Callable[[Task], object],
+                   on_done: Callable[[str], None] | None = None) -> list:
+    """As run_in_order, for tasks that wait on others: a free rank takes the first task of
+    `order` that no rank has taken and for which ready(task) holds (on this rank; e.g. the
+    state it starts from exists), and looks again every POLL_S while none is ready. A task is
+    taken by an atomic fetch-and-add on its own flag. Returns the (task, result) pairs this
+    rank ran. Collective."""
+    n = len(order)
+    shared = SharedInts(comm, n + 2)    # a flag per task, then tasks done, cost done [ms]
+    mine, t0, total = [], time.perf_counter(), sum(t.cost for t in order)
+    taken = set()                       # tasks this rank knows to be taken
+    try:
+        while len(taken) < n:
+            pick, waiting = None, False
+            for i, task in enumerate(order):
+                if i in taken or shared.get(i):
+                    taken.add(i)
+                elif not ready(task):
+                    waiting = True
+                else:
+                    taken.add(i)
+                    if shared.add(i) == 0:
+                        pick = task
+                        break
+            if pick is None:
+                if waiting:
+                    time.sleep(POLL_S)
+                continue
+            mine.append((pick, work(pick)))
+            done = shared.add(n) + 1
+            cost_done = shared.add(n + 1, round(1000 * pick.cost)) / 1000 + pick.cost
+            if on_done is not None:
+                left = (time.perf_counter() - t0) * (total - cost_done) / max(cost_done, 1e-9)
+                on_done(f"{done}/{n} tasks done, about {left:.0f} s left")
+    finally:
+        shared.free()
+    return mine
+
+
 def run_in_order(comm, order: Sequence[Task], work: Callable[[Task], object],
                  on_done: Callable[[str], None] | None = None) -> list:
     """Run `work(task)` for every task, each on whichever rank of `comm` is free first, in

@@ -65,3 +65,24 @@ def test_without_edges_the_graph_schedule_is_longest_first():
     for ranks in (1, 2, 3, 5):
         assert simulate_graph(costs, {}, ranks)["makespan"] == \
             simulate(sorted(durations, reverse=True), ranks)["makespan"]
+
+
+def test_a_rank_takes_the_first_ready_task_and_waits_while_none_is():
+    """run_when_ready on one rank (MPI's COMM_SELF): tasks become ready only as the work
+    done so far allows (here: "b" needs "a"; "c" is ready after a poll has gone by), and each
+    is taken once, in the given order among those ready."""
+    from mpi4py import MPI
+
+    from fenics_fiber.experiment.tasks import run_when_ready
+    done, polls = [], []
+
+    def ready(task):
+        if task.name == "c":
+            polls.append(1)
+            return len(polls) > 3              # not ready the first three times it is asked
+        return task.name != "b" or "a" in done
+
+    order = [Task("b", 3.0), Task("c", 2.0), Task("a", 1.0)]
+    ran = run_when_ready(MPI.COMM_SELF, order, ready, lambda t: done.append(t.name) or t.name)
+    assert [t.name for t, _ in ran] == done == ["a", "b", "c"]
+    assert len(polls) == 4
