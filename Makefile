@@ -4,13 +4,24 @@ PY := .venv/bin/python
 FF := .venv/bin/fenics-fiber
 MPIRUN := mpirun $(if $(filter 0,$(shell id -u)),--allow-run-as-root,) -n 2
 
-.PHONY: setup test demo docs study bench fuzz clean
+.PHONY: setup test test-fast test-all demo docs study bench fuzz clean
 
 setup:
 	@tools/setup.sh
 
+# everything on the host (and the docs build), all but the slow tests in the other release
 test: setup
 	@tools/run-tests.sh
+
+# the edit loop: this machine's dolfinx only; no slow, MPI, fault-injection or network-solving
+# test (< 3 min)
+test-fast: setup
+	.venv/bin/ruff check --quiet .
+	.venv/bin/python -m pytest -q -m "not slow and not mpi and not faults and not network"
+
+# everything on both releases
+test-all: setup
+	@ROOT_MARKERS= tools/run-tests.sh
 
 # the paper's study, reduced: 2 networks x 3 levels on 2 MPI ranks, then its figures and a movie
 demo: setup

@@ -111,6 +111,7 @@ with open(f"{{sys.argv[4]}}.{{MPI.COMM_WORLD.rank}}", "w") as f:
 """
 
 
+@pytest.mark.mpi
 def test_a_study_from_python_serial_and_on_two_ranks(tmp_path):
     changes = NETWORK | {"study.seeds": [1, 2]}
     st = ff.study(ff.load_scene(SCENES / "paper.toml", changes), tmp_path / "serial")

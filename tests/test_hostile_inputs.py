@@ -214,12 +214,14 @@ def tmpfs(tmp_path):
 
 
 @pytest.mark.parametrize("command", ["run", "network", "study"])
+@pytest.mark.faults
 def test_out_read_only(tmpfs, command):
     readonly_dir = tmpfs("ro,size=1m")
     refused(cli(command, PAPER, *SMALL, "--out", readonly_dir / "o"), str(readonly_dir / "o"),
             "Read-only")
 
 
+@pytest.mark.faults
 def test_too_little_disk_is_refused_before_the_run(tmpfs):
     out = tmpfs("size=2m") / "o"
     refused(cli("run", PAPER, "--set", "network.domain_size=8",
@@ -227,7 +229,9 @@ def test_too_little_disk_is_refused_before_the_run(tmpfs):
     assert not (out / "run.json").exists()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("size", ["300k", "2m"])      # fills in the XDMF / in a state file
+@pytest.mark.faults
 def test_disk_that_fills_during_the_run(tmpfs, size):
     # the estimate is bypassed, so the disk really fills: one line (no HDF5 diagnostics),
     # and nothing half-written is left to be read back
@@ -245,6 +249,7 @@ def test_disk_that_fills_during_the_run(tmpfs, size):
 
 
 # -- figures and study directories -------------------------------------------------------------
+@pytest.mark.network
 def test_figures_on_what_is_not_a_study(tmp_path):
     refused(cli("figures", tmp_path / "missing"), "missing", "not a directory")
     refused(cli("figures", tmp_path), str(tmp_path), "no study.json")
@@ -258,6 +263,7 @@ def test_figures_on_what_is_not_a_study(tmp_path):
     assert not (run_dir / "figures").exists() and not (tmp_path / "figures").exists()
 
 
+@pytest.mark.network
 def test_figures_on_a_damaged_or_foreign_study_json(tmp_path):
     (tmp_path / "study.json").write_text('{"format": "fenics_fiber.study/1", "lev')
     refused(cli("figures", tmp_path), "study.json", "not complete JSON")
@@ -362,6 +368,7 @@ def test_a_bad_network_file_in_a_real_process(tmp_path):
             str(path), "self-loop")
 
 
+@pytest.mark.mpi
 def test_a_beam_on_several_mpi_ranks_is_one_line_not_a_traceback(tmp_path):
     p = subprocess.run([shutil.which("mpirun"), "--allow-run-as-root", "--oversubscribe", "-n",
                         "2", sys.executable, "-m", "fenics_fiber.cli", "run",

@@ -6,9 +6,12 @@ import subprocess
 import sys
 import time
 
+import pytest
 from conftest import ENV_BEFORE_MPI, ROOT
 
 from fenics_fiber import jit_cache
+
+pytestmark = pytest.mark.faults
 
 SETUP = """
 import signal, sys

@@ -86,6 +86,7 @@ def test_demo_renders_png_with_pyvista(tmp_path):
     assert img.std() > 5                                # not a blank frame
 
 
+@pytest.mark.network
 def test_network_xdmf_and_fig3_demo(tmp_path):
     """Network XDMF carries excess length per fiber; the Fig. 3a-b demo renders from it."""
     from fenics_fiber.io.xdmf import read_xdmf

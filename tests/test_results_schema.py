@@ -65,6 +65,7 @@ def test_plastic_states_and_beams(tmp_path):
         assert not undocumented(st["plasticity"], "states[]")
 
 
+@pytest.mark.network
 def test_formation_states_and_events(tmp_path):
     s = scene.load(SCENES / "paper.toml", ["network.domain_size=8", "load.levels=[0.3]",
                                            "output.xdmf=false",
@@ -84,6 +85,7 @@ def test_formation_states_and_events(tmp_path):
         assert not undocumented(e, "results.json")
 
 
+@pytest.mark.network
 def test_network_results_document(network_run, tmp_path):
     import subprocess
     import sys
@@ -139,6 +141,7 @@ def test_train_sweep_results(tmp_path):
         assert not undocumented(r, "recoveries[] (static)")
 
 
+@pytest.mark.network
 def test_several_inclusions_results(tmp_path):
     import subprocess
     import sys

@@ -1,13 +1,15 @@
 #!/usr/bin/env bash
-# The test command: ruff, then the suite on the host's dolfinx and the documentation build
-# (its demos run) and, side by side (each half is mostly one process; a machine has two cores
-# or more), inside a cached root of the other Debian release (dolfinx 0.5.2 <-> 0.9.0). The root's output streams; the host's follows when both are done.
+# The test command: ruff, then the suite on the host's dolfinx (every test) and the
+# documentation build (its demos run) and, side by side, inside a cached root of the other
+# Debian release (dolfinx 0.5.2 <-> 0.9.0) every test but the slow ones (ROOT_MARKERS= for
+# all of them: make test-all). The root's output streams; the host's follows when both are done.
 # Fails if either half fails or collects no test.
 set -uo pipefail
 cd "$(dirname "$0")/.."
 suite=$(tools/other-debian-suite.sh) || exit 1
 root=${OTHER_ROOT:-/var/cache/fenics_fiber/debian-$suite}
 host_log=$(mktemp /tmp/fenics-fiber-host-tests.XXXXXX)
+slow_log=$(mktemp /tmp/fenics-fiber-host-slow-tests.XXXXXX)
 
 check() {  # pytest exit code -> ours; 5 (no test collected) is a failure here
     case "$1" in
@@ -22,13 +24,20 @@ check() {  # pytest exit code -> ours; 5 (no test collected) is a failure here
 
 host="host (Debian $(cat /etc/debian_version))"
 host_v=$(.venv/bin/python -c "import dolfinx; print(dolfinx.__version__)")
-echo "run-tests: $host suite on dolfinx $host_v runs alongside the root's (log: $host_log)"
-# the host also builds the documentation site after its tests (the literate demos run there)
-( .venv/bin/python -m pytest -q "$@"; rc=$?; tools/build-docs.sh || exit 9; exit $rc ) \
-    >"$host_log" 2>&1 &
+echo "run-tests: $host suite on dolfinx $host_v runs alongside the root's (logs: $host_log,"\
+     "$slow_log)"
+# the host in two processes: its slow tests, and the others followed by the documentation
+# build (its literate demos run there); the root's suite is the third (a core is free as
+# soon as one of them ends)
+.venv/bin/python -m pytest -q -m slow "$@" >"$slow_log" 2>&1 &
+slow_pid=$!
+( .venv/bin/python -m pytest -q -m "not slow" "$@"; rc=$?; tools/build-docs.sh || exit 9
+  exit $rc ) >"$host_log" 2>&1 &
 host_pid=$!
-trap 'kill "$host_pid" 2>/dev/null' EXIT
+trap 'kill "$host_pid" "$slow_pid" 2>/dev/null' EXIT
 
+# the root runs all but the slow tests (ROOT_MARKERS= for everything: make test-all)
+markers=${ROOT_MARKERS-'-m "not slow"'}
 rc=1
 mounted=""
 if tools/other-debian-root.sh "$root" "$suite" >/dev/null; then
@@ -41,7 +50,7 @@ if tools/other-debian-root.sh "$root" "$suite" >/dev/null; then
     chroot "$root" /usr/bin/env -i PATH=/usr/bin:/bin HOME=/root PYTHONPATH=/opt/fenics_fiber \
         FENICS_FIBER_NO_PYVISTA=1 OMPI_MCA_plm=isolated OMPI_MCA_btl_vader_single_copy_mechanism=none \
         FENICS_FIBER_FUZZ_VALID=20 FENICS_FIBER_FUZZ_FILES=20 \
-        sh -c "cd /opt/fenics_fiber && python3 -m pytest -q -p no:cacheprovider $*"
+        sh -c "cd /opt/fenics_fiber && python3 -m pytest -q -p no:cacheprovider $markers $*"
     rc=$?
     other_v=$(chroot "$root" python3 -c "import dolfinx; print(dolfinx.__version__)" 2>/dev/null | tail -n 1)
     for m in $mounted; do umount "$m"; done
@@ -49,13 +58,18 @@ else
     echo "run-tests: could not build $root" >&2
 fi
 
+wait "$slow_pid"
+slow_rc=$?
 wait "$host_pid"
 host_rc=$?
 trap - EXIT
-echo "run-tests: the $host suite:"
+echo "run-tests: the $host suite, slow tests:"
+cat "$slow_log"
+echo "run-tests: the $host suite, the other tests and the documentation:"
 cat "$host_log"
+check $slow_rc "$host, slow tests" || exit 1
 check $host_rc "$host" || exit 1
 [ -n "${other_v:-}" ] || exit 1
 check $rc "Debian $suite root" || exit 1
-rm -f "$host_log"
+rm -f "$host_log" "$slow_log"
 echo "run-tests: passed on dolfinx $host_v (host) and dolfinx $other_v (Debian $suite root)"

@@ -1,9 +1,10 @@
 """Tasks over MPI ranks, dynamically: every rank takes the next task from one shared list as
 soon as it is free, the longest expected first (greedy list scheduling, LPT order).
 
-The list is ordered once, the same on every rank; a shared counter (an MPI window on rank 0,
-incremented with an atomic fetch-and-add) hands out its indices, so no rank is a dedicated
-master and a rank that is busy in a solve delays no other. The policy itself (`longest_first`,
+The list is ordered once, the same on every rank; a flag per task in an MPI window on rank 0,
+set with an atomic fetch-and-add, says who took it, so no rank is a dedicated master and a
+rank that is busy in a solve delays no other. A task may wait for others (run_when_ready:
+a rank takes the first untaken task that is ready on it). The policy itself (`longest_first`,
 `simulate`; for task graphs `bottom_levels`, `simulate_graph`) needs no MPI and no dolfinx.
 """
 from __future__ import annotations
@@ -138,11 +139,12 @@ POLL_S = 0.05          # how often a rank with no ready task looks again [s]
 def run_when_ready(comm, order: Sequence[Task], ready: Callable[[Task], bool],
                    work: Callable[[Task], object],
                    on_done: Callable[[str], None] | None = None) -> list:
-    """As run_in_order, for tasks that wait on others: a free rank takes the first task of
-    `order` that no rank has taken and for which ready(task) holds (on this rank; e.g. the
-    state it starts from exists), and looks again every POLL_S while none is ready. A task is
-    taken by an atomic fetch-and-add on its own flag. Returns the (task, result) pairs this
-    rank ran. Collective."""
+    """Run `work(task)` for every task of `order` (the same list on every rank of `comm`): a
+    free rank takes the first task that no rank has taken and for which ready(task) holds on
+    it (e.g. the state it starts from exists), and looks again every POLL_S while none is
+    ready. A task is taken by an atomic fetch-and-add on its own flag. Returns the (task,
+    result) pairs this rank ran; on_done(line) after each: how many of all are done and the
+    time left, estimated from the expected costs of those done and left. Collective."""
     n = len(order)
     shared = SharedInts(comm, n + 2)    # a flag per task, then tasks done, cost done [ms]
     mine, t0, total = [], time.perf_counter(), sum(t.cost for t in order)
@@ -181,16 +183,4 @@ def run_in_order(comm, order: Sequence[Task], work: Callable[[Task], object],
     the given order (the same on every rank); returns the (task, result) pairs this rank
     ran. on_done(line), after each task this rank ran: how many of all are done and the
     time left, estimated from the expected costs of those done and left. Collective."""
-    shared = SharedInts(comm, 3)     # next task, tasks done, expected cost done [ms]
-    mine, t0, total = [], time.perf_counter(), sum(t.cost for t in order)
-    try:
-        while (i := shared.add(0)) < len(order):
-            mine.append((order[i], work(order[i])))
-            done = shared.add(1) + 1
-            cost_done = (shared.add(2, round(1000 * order[i].cost)) / 1000 + order[i].cost)
-            if on_done is not None:
-                left = (time.perf_counter() - t0) * (total - cost_done) / max(cost_done, 1e-9)
-                on_done(f"{done}/{len(order)} tasks done, about {left:.0f} s left")
-    finally:
-        shared.free()
-    return mine
+    return run_when_ready(comm, order, lambda task: True, work, on_done)

@@ -6,6 +6,8 @@ from PIL import Image
 import fenics_fiber as ff
 from fenics_fiber.analysis.movie import movie_states
 
+pytestmark = pytest.mark.network
+
 
 @pytest.fixture(scope="module")
 def network_run(tmp_path_factory):
@@ -16,6 +18,7 @@ def network_run(tmp_path_factory):
     return ff.run(scene, out)
 
 
+@pytest.mark.slow
 def test_the_movie_has_a_frame_per_state_of_the_contraction_and_the_recovery(network_run):
     level, states = movie_states(network_run)
     assert level == 0.4

@@ -11,6 +11,8 @@ import time
 import pytest
 from conftest import ENV_BEFORE_MPI, ROOT, SCENES
 
+pytestmark = [pytest.mark.mpi, pytest.mark.faults, pytest.mark.network]
+
 SETS = ["network.domain_size=10", "load.levels=[0.2, 0.3, 0.4, 0.5]", "output.xdmf=false"]
 COUNTS = ("steps", "newton_iterations", "cutbacks", "failed_solves", "critical_points",
           "events")
@@ -49,6 +51,7 @@ def serial(tmp_path_factory):
     return out
 
 
+@pytest.mark.slow
 def test_two_ranks_give_the_serial_run_bitwise(serial, tmp_path):
     p = run(tmp_path / "two", 2)
     assert "[rank 1] recovery_" in p.stdout            # the other rank took recoveries
@@ -62,6 +65,7 @@ def test_two_ranks_give_the_serial_run_bitwise(serial, tmp_path):
     assert inv["reused"] == []
 
 
+@pytest.mark.slow
 def test_a_rank_killed_mid_task_then_the_same_command(serial, tmp_path):
     out = tmp_path / "killed"
     proc = subprocess.Popen(command(out, 2), cwd=ROOT, env=ENV_BEFORE_MPI,

@@ -7,6 +7,8 @@ import numpy as np
 import pytest
 from conftest import run_cli
 
+pytestmark = pytest.mark.network
+
 SETS = ["network.domain_size=8", "load.levels=[0.2, 0.4]", "load.program=cycles",
         "load.cycles=3", "output.xdmf=false"]
 PLASTIC = ["mechanisms.plasticity.enabled=true", "mechanisms.plasticity.yield_strain=0.002"]
@@ -27,6 +29,7 @@ def w(out, state):
     return np.load(out / state["state_file"])["w"]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("model", ["elastic", "plastic"])
 def test_every_cycle_repeats_the_first(tmp_path, model):
     out = tmp_path / model

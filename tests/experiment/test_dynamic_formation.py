@@ -6,6 +6,8 @@ contraction forms the links the static continuation forms, each at the capture d
 import pytest
 from conftest import assert_same_to_roundoff, run_cli
 
+pytestmark = pytest.mark.network
+
 BASE = ["network.domain_size=8", "output.xdmf=false", "load.levels=[0.2]"]
 FORMATION = ["mechanisms.formation.enabled=true"]
 DYNAMIC = ["solver.path='dynamic'", "dynamics.damping=1.0"]
@@ -22,6 +24,7 @@ def formed(doc) -> dict:
             if e["event"] == "link_formed"}
 
 
+@pytest.mark.slow
 def test_out_of_reach_is_the_elastic_dynamic_path(tmp_path):
     elastic = run(tmp_path / "elastic", *DYNAMIC)
     null = run(tmp_path / "null", *DYNAMIC, *FORMATION, "mechanisms.formation.max_angle=1e-9")
@@ -30,6 +33,7 @@ def test_out_of_reach_is_the_elastic_dynamic_path(tmp_path):
                             tmp_path / "null")
 
 
+@pytest.mark.slow
 def test_quasi_static_dynamics_forms_the_static_links(tmp_path):
     static = run(tmp_path / "static", *FORMATION)
     dynamic = run(tmp_path / "dynamic", *FORMATION, *DYNAMIC)

@@ -7,6 +7,8 @@ import numpy as np
 import pytest
 from conftest import assert_same_to_roundoff, run_cli
 
+pytestmark = pytest.mark.network
+
 BASE = ["network.domain_size=8", "output.xdmf=false", "load.levels=[0.2]"]
 PLASTIC = ["mechanisms.plasticity.enabled=true", "mechanisms.plasticity.yield_strain=0.002"]
 DYNAMIC = ["solver.path='dynamic'", "dynamics.damping=1.0"]
@@ -44,6 +46,7 @@ def test_quasi_static_dynamics_yields_as_the_static_path(tmp_path):
     assert end_dynamic["energy"] == pytest.approx(end_static["energy"], rel=1e-4)
 
 
+@pytest.mark.slow
 def test_each_dynamic_level_contracts_the_virgin_matrix(tmp_path):
     one = run(tmp_path / "one", *PLASTIC, *DYNAMIC)
     two = run(tmp_path / "two", *PLASTIC, *DYNAMIC, "load.levels=[0.1, 0.2]")

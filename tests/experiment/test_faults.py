@@ -12,6 +12,8 @@ import numpy as np
 import pytest
 from conftest import ENV_BEFORE_MPI, ROOT, SCENES
 
+pytestmark = [pytest.mark.faults, pytest.mark.network]
+
 SETS = ["network.domain_size=8", "load.levels=[0.2, 0.4]", "output.xdmf=false"]
 COUNTS = ("steps", "newton_iterations", "cutbacks", "failed_solves", "proximal_activations",
           "proximal_iterations", "branch_switches", "critical_points", "events")
@@ -100,6 +102,7 @@ def kill_after_new_states(proc, out, grow, timeout=300.0, ranks_only=False):
     return killed
 
 
+@pytest.mark.slow
 def test_sigterm_ends_a_run_in_one_line_and_the_rerun_is_uninterrupted(tmp_path,
                                                                        fine_reference):
     out = tmp_path / "terminated"
@@ -122,6 +125,7 @@ def test_sigterm_ends_a_run_in_one_line_and_the_rerun_is_uninterrupted(tmp_path,
     assert_same_report(out, fine_reference)
 
 
+@pytest.mark.slow
 def test_several_kills_of_a_run_then_the_uninterrupted_report(tmp_path, fine_reference):
     out = tmp_path / "killed"
     rng = np.random.default_rng(7)
@@ -153,6 +157,7 @@ def study_numbers(out):
     return doc["levels"], doc["completed_seeds"], counts
 
 
+@pytest.mark.slow
 def test_several_kills_of_an_mpi_study_then_the_uninterrupted_numbers(tmp_path):
     env = dict(ENV_BEFORE_MPI)
     whole = tmp_path / "whole"
@@ -256,6 +261,7 @@ def test_a_different_scene_in_the_same_directory_is_refused(tmp_path, reference)
     assert (out / "results.json").read_bytes() == before
 
 
+@pytest.mark.slow
 def test_changed_levels_extend_or_shrink_the_finished_work(tmp_path, reference):
     # [0.2] then [0.2, 0.4] extends the contraction; [0.4] after that reuses it
     out = tmp_path / "grow"

@@ -9,6 +9,8 @@ from conftest import SCENES
 from fenics_fiber import scene
 from fenics_fiber.experiment import network_program as network_run
 
+pytestmark = pytest.mark.network
+
 SMALL = ["network.domain_size=10", "output.xdmf=false"]
 
 
@@ -47,6 +49,7 @@ def test_hard_case_is_certified_or_stops_clearly(tmp_path, sets):
 @pytest.mark.parametrize("settings", [[], ["network.elements_per_segment=1",
                                            "solver.max_step=1.0", "load.record_every=0.3"]],
                          ids=["default", "coarsest"])
+@pytest.mark.slow
 def test_sixty_percent_and_full_recovery(tmp_path, seed, settings):
     r = run(tmp_path, f"network.seed={seed}", "load.levels=[0.6]", *settings)
     check(r)

@@ -10,6 +10,8 @@ import numpy as np
 import pytest
 from conftest import ROOT, SCENES, run_cli
 
+pytestmark = pytest.mark.network
+
 SETS = ["network.domain_size=12", "network.seed=2", "load.levels=[0.2]",
         "load.record_every=0.1", "output.xdmf=false"]
 ORDERS = {"together": [], "listed": ["load.contract_order=listed", "load.recover_order=listed"],
@@ -26,6 +28,7 @@ def runs(tmp_path_factory):
     return {name: (base / name, run(base / name, *sets)) for name, sets in ORDERS.items()}
 
 
+@pytest.mark.slow
 def test_branches_of_each_order(runs):
     names = {k: [b["name"] for b in doc["branches"]] for k, (_, doc) in runs.items()}
     assert names["together"] == ["contraction", "recovery_0.2000"]

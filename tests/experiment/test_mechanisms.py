@@ -10,6 +10,8 @@ import numpy as np
 import pytest
 from conftest import assert_same_to_roundoff, run_cli
 
+pytestmark = pytest.mark.network
+
 BASE = ["network.domain_size=10", "load.levels=[0.2, 0.4]", "output.xdmf=false"]
 PLASTIC = ["mechanisms.plasticity.enabled=true", "mechanisms.plasticity.yield_strain=0.002"]
 VALUES = ("energy", "residual", "newton_correction", "min_eigenvalue", "negative_eigenvalues",
@@ -124,6 +126,7 @@ def test_formation_out_of_reach_gives_the_elastic_results(tmp_path, elastic):
     assert all(t["links_formed"] == 0 for t in doc["states"])
 
 
+@pytest.mark.slow
 def test_formation_is_rate_independent_and_leaves_a_residue(tmp_path, formed, elastic):
     out, coarse = formed
     fine = run(tmp_path / "fine", *FORMATION, "load.record_every=0.005")     # steps / 4
@@ -159,6 +162,7 @@ def test_every_event_is_located_or_said_not_to_be(formed):
         assert e["distance"] <= capture and 0.0 <= e["angle_deg"] <= 90.0
 
 
+@pytest.mark.slow
 def test_each_recovery_starts_from_its_levels_links(tmp_path, formed):
     out, doc = formed
     at = {s["level"]: s for s in doc["states"] if s["phase"] == "recovery"
@@ -178,6 +182,7 @@ def test_each_recovery_starts_from_its_levels_links(tmp_path, formed):
     assert old == new
 
 
+@pytest.mark.slow
 def test_rupture_breaks_links_at_the_critical_force(tmp_path):
     doc = run(tmp_path / "rupture", *FORMATION, "mechanisms.rupture.enabled=true")
     assert doc["effects"]["mechanisms"] == ["formation", "rupture"]

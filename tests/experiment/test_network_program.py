@@ -13,6 +13,8 @@ from fenics_fiber import scene
 from fenics_fiber.experiment import network_program as network_run
 from fenics_fiber.io.files import read_json, write_json
 
+pytestmark = pytest.mark.network
+
 SMALL = ["network.domain_size=10", "network.seed=2", "output.xdmf=false"]
 
 
@@ -165,6 +167,8 @@ def test_tension_fractions_use_a_threshold(two_levels):
                for s in recovered)
 
 
+@pytest.mark.slow
+@pytest.mark.faults
 def test_killed_run_resumes_from_its_last_mark(tmp_path):
     args = [sys.executable, "-m", "fenics_fiber.cli", "run", str(SCENES / "paper.toml"),
             *sum((["--set", o] for o in SMALL), []), "--set", "load.levels=[0.1, 0.2, 0.3]",

@@ -10,6 +10,8 @@ import sys
 import pytest
 from conftest import ROOT, SCENES
 
+pytestmark = pytest.mark.network
+
 R, L, N_FIBERS = 1.0, 3.6, 4
 
 

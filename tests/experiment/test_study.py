@@ -10,6 +10,8 @@ import numpy as np
 import pytest
 from conftest import ENV_BEFORE_MPI, ROOT, SCENES
 
+pytestmark = pytest.mark.network
+
 SMALL = ["network.domain_size=10", "output.xdmf=false", "load.levels=[0.2, 0.4]",
          "study.seeds=[1, 2]"]
 CLI = [sys.executable, "-m", "fenics_fiber.cli"]
@@ -98,6 +100,7 @@ def test_rerun_skips_finished_seeds(serial):
 
 
 @pytest.mark.skipif(shutil.which("mpirun") is None, reason="no mpirun on this system")
+@pytest.mark.mpi
 def test_mpi_two_ranks_give_the_serial_numbers(serial, tmp_path):
     out, _ = serial
     r = study(tmp_path / "mpi", mpi=2)
@@ -126,6 +129,7 @@ def ranks_of_branches(stdout: str) -> dict:
 
 
 @pytest.mark.skipif(shutil.which("mpirun") is None, reason="no mpirun on this system")
+@pytest.mark.mpi
 def test_one_seed_on_two_ranks_is_split_into_its_branches(serial, tmp_path):
     # the other rank waits for the contraction, then both take recoveries
     r = study(tmp_path / "one", "study.seeds=[1]", mpi=2)
@@ -272,6 +276,7 @@ def test_truncated_seed_results_are_rerun_from_the_branches(serial, tmp_path):
     assert len(a["invocations"]) == before + 1           # each invocation listed
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("program", ["cycles", "train_sweep"])
 def test_a_study_of_a_load_program_aggregates_and_draws_it(tmp_path, program):
     out = tmp_path / program

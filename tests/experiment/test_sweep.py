@@ -13,6 +13,8 @@ import fenics_fiber as ff
 from fenics_fiber.errors import FenicsFiberError
 from fenics_fiber.experiment.sweep import parse_vary, variant_name, variants
 
+pytestmark = pytest.mark.network
+
 FIXED = ["network.domain_size=6", "output.xdmf=false", "load.levels=[0.2]",
          "study.seeds=[1, 2]"]
 VARY = "material.EI=[0.0001, 0.0004]"
@@ -80,6 +82,7 @@ def test_each_variant_is_a_study_and_sweep_json_holds_its_numbers(serial):
 
 
 @pytest.mark.skipif(shutil.which("mpirun") is None, reason="no mpirun on this system")
+@pytest.mark.mpi
 def test_two_ranks_give_the_serial_numbers(serial, tmp_path):
     r = sweep(tmp_path / "two", VARY, mpi=2)
     assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-2000:]

@@ -10,6 +10,8 @@ import sys
 import pytest
 from conftest import ROOT, SCENES
 
+pytestmark = pytest.mark.network
+
 SETS = ["network.domain_size=8", "load.levels=[0.1, 0.2, 0.3, 0.4, 0.5]",
         "load.program=train_sweep", "load.train_level=0.3", "load.cycles=2",
         "output.xdmf=false"]
@@ -25,6 +27,7 @@ def run(out, *sets):
             json.loads((out / "metrics.json").read_text()))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("model", ["elastic", "plastic"])
 def test_the_read_out_has_a_kink_at_the_trained_level_only_with_a_mechanism(tmp_path, model):
     doc, metrics = run(tmp_path / model, *(PLASTIC if model == "plastic" else []))

@@ -23,6 +23,7 @@ from collections import Counter
 from pathlib import Path
 
 import numpy as np
+import pytest
 from conftest import ROOT, SCENES
 from hypothesis import HealthCheck, Phase, given, reject, settings
 from hypothesis import strategies as st
@@ -112,6 +113,7 @@ def check_finite(out: Path):
             h5.visititems(visit)
 
 
+@pytest.mark.slow
 def test_valid_small_scenes_solve_or_stop_with_their_states():
     tally = Counter()
 

@@ -4,7 +4,10 @@ import json
 import subprocess
 import sys
 
+import pytest
 from conftest import ROOT, SCENES
+
+pytestmark = pytest.mark.network
 
 DATA = ROOT / "tests" / "data" / "fuzz"
 
@@ -18,6 +21,7 @@ def run_drawn(name: str, base: str, out):
     return p, json.loads((out / "results.json").read_text())
 
 
+@pytest.mark.slow
 def test_a_critical_point_at_the_last_state_does_not_stall_the_steps(tmp_path):
     """A compression column, solver.grow = 1, plasticity, unload: its critical point lies at
     the last state. The step once became the 3e-17 distance to it, never grew back, reached
@@ -27,6 +31,7 @@ def test_a_critical_point_at_the_last_state_does_not_stall_the_steps(tmp_path):
     assert min(s["step"] for s in doc["states"][1:]) > 1e-9
 
 
+@pytest.mark.slow
 def test_a_diverged_iterate_stops_the_branch_in_one_line(tmp_path):
     """Formation with rtol = atol = 0.1 and links 7e9 times stiffer: Newton accepted an
     iterate with fibers 2e11 L_f long, and the contact search asked for 19 TiB (out of
@@ -39,6 +44,7 @@ def test_a_diverged_iterate_stops_the_branch_in_one_line(tmp_path):
     assert p.stderr.strip().splitlines()[-1].startswith("fenics-fiber: stopped: ")
 
 
+@pytest.mark.slow
 def test_a_diverged_iterate_with_long_cells_near_each_other_stops_its_branch(tmp_path):
     """A 4 L_f lab network, train_sweep, formation and plasticity, rtol = 0.1: a recovery's
     iterate has few fiber samples in all but long cells next to each other, and comparing

@@ -13,6 +13,8 @@ from conftest import ROOT, SCENES
 
 from fenics_fiber.io.lock import LOCK_NAME, DirectoryLocked, OutputLock
 
+pytestmark = pytest.mark.faults
+
 HOLD = ("import sys, time; from fenics_fiber.io.lock import OutputLock\n"
         "with OutputLock(sys.argv[1], 'holder-command'):\n"
         "    print('held', flush=True); time.sleep(600)\n")

@@ -12,6 +12,8 @@ from fenics_fiber import scene
 from fenics_fiber.network.cut import network_label, scene_network
 from fenics_fiber.network.graph import NetworkError
 
+pytestmark = pytest.mark.network
+
 DATA = ROOT / "tests" / "data" / "lab-networks"
 SMALL = ["network.domain_size=8", "load.levels=[0.2, 0.4]", "output.xdmf=false"]
 

@@ -29,6 +29,7 @@ def test_rigid_split_of_rotation_translation_and_deformation():
     assert out["rigid_fraction"] < 0.05
 
 
+@pytest.mark.network
 def test_small_network_quasi_static_dynamics(tmp_path):
     s = scene.load(SCENES / "paper.toml", ["network.domain_size=10", "network.seed=1",
                                            "output.xdmf=false", "solver.path=dynamic",

@@ -115,6 +115,7 @@ if MPI.COMM_WORLD.rank == 0:
 """
 
 
+@pytest.mark.mpi
 def test_the_same_certificate_on_two_ranks(tmp_path):
     script = tmp_path / "two_ranks.py"
     script.write_text(MPI_SCRIPT.format(tests=str(ROOT / "tests")))

@@ -8,6 +8,8 @@ from fenics_fiber import scene
 from fenics_fiber.experiment import network_program as network_run
 from fenics_fiber.io.files import load_arrays
 
+pytestmark = pytest.mark.network
+
 BASE = ["network.domain_size=10", "network.seed=1", "load.levels=[0.2]", "load.recovery=false",
         "output.xdmf=false"]
 
@@ -38,6 +40,7 @@ MECHANISMS = ["mechanisms.formation.enabled=true", "mechanisms.plasticity.enable
               "mechanisms.plasticity.yield_strain=0.002"]
 
 
+@pytest.mark.slow
 def test_a_stiff_compliant_inclusion_makes_the_rigid_ones_events(tmp_path):
     _, rigid = contracted(tmp_path, "rigid", *MECHANISMS)
     _, soft = contracted(tmp_path, "soft", *MECHANISMS, "inclusion.model=compliant",

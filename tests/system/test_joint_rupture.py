@@ -16,6 +16,8 @@ from conftest import ROOT, SCENES
 
 from fenics_fiber.model.joints import JointWelds
 
+pytestmark = pytest.mark.network
+
 R, L, EA, EI, K = 1.0, 2.0, 1.0, 1e-4, 1e6
 RUPTURE = ["mechanisms.rupture.enabled=true", "mechanisms.rupture.applies_to=all"]
 
@@ -137,6 +139,7 @@ def test_out_of_reach_the_welded_network_is_the_plain_one(tmp_path):
     assert np.abs(u[0] - u[1]).max() < 1e-4 * np.abs(u[0]).max()
 
 
+@pytest.mark.slow
 def test_joint_rupture_is_rate_independent_on_a_network(tmp_path):
     """10 L_f network, N_c = 0.5 segment Euler loads, 20/40%: the same ends are released in
     the same order at the same loads (to the event tolerance) when the step is divided by 4,

@@ -29,6 +29,8 @@ from fenics_fiber.network.graph import Network
 from fenics_fiber.network.mesh import mesh_network
 from fenics_fiber.solver.continuation import Continuation
 
+pytestmark = pytest.mark.network
+
 EA, GA, EI, L = 1.0, 0.5, 1e-4, 1.0
 G0, CAPTURE, PHI_MAX = 0.011, 0.01, 0.002
 PHI_F = math.asin(G0 - CAPTURE)
