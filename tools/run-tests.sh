@@ -27,12 +27,13 @@ host_v=$(.venv/bin/python -c "import dolfinx; print(dolfinx.__version__)")
 echo "run-tests: $host suite on dolfinx $host_v runs alongside the root's (logs: $host_log,"\
      "$slow_log)"
 # the host in two processes: its slow tests, and the others followed by the documentation
-# build (its literate demos run there); the root's suite is the third (a core is free as
-# soon as one of them ends)
+# build (its literate demos run there); the root's suite is the third. The slow tests are the
+# longest chain (~900 s of one core here), so the other two run at a lower priority (nice)
+# and share what it leaves.
 .venv/bin/python -m pytest -q -m slow "$@" >"$slow_log" 2>&1 &
 slow_pid=$!
-( .venv/bin/python -m pytest -q -m "not slow" "$@"; rc=$?; tools/build-docs.sh || exit 9
-  exit $rc ) >"$host_log" 2>&1 &
+( nice -n 10 .venv/bin/python -m pytest -q -m "not slow" "$@"; rc=$?
+  nice -n 10 tools/build-docs.sh || exit 9; exit $rc ) >"$host_log" 2>&1 &
 host_pid=$!
 trap 'kill "$host_pid" "$slow_pid" 2>/dev/null' EXIT
 
@@ -47,7 +48,7 @@ if tools/other-debian-root.sh "$root" "$suite" >/dev/null; then
     mount -t proc proc "$root/proc" 2>/dev/null && mounted="$root/proc"
     mount -t sysfs sysfs "$root/sys" 2>/dev/null && mounted="$mounted $root/sys"
     # the root fuzzes 20 valid scenes and 20 + 20 files (the host 60 and 60 + 60): the budget
-    chroot "$root" /usr/bin/env -i PATH=/usr/bin:/bin HOME=/root PYTHONPATH=/opt/fenics_fiber \
+    nice -n 10 chroot "$root" /usr/bin/env -i PATH=/usr/bin:/bin HOME=/root PYTHONPATH=/opt/fenics_fiber \
         FENICS_FIBER_NO_PYVISTA=1 OMPI_MCA_plm=isolated OMPI_MCA_btl_vader_single_copy_mechanism=none \
         FENICS_FIBER_FUZZ_VALID=20 FENICS_FIBER_FUZZ_FILES=20 \
         sh -c "cd /opt/fenics_fiber && python3 -m pytest -q -p no:cacheprovider $markers $*"
