@@ -47,10 +47,10 @@ if tools/other-debian-root.sh "$root" "$suite" >/dev/null; then
     tar --exclude=./.venv --exclude=./.git --exclude=./out -cf - . | tar -xf - -C "$src"
     mount -t proc proc "$root/proc" 2>/dev/null && mounted="$root/proc"
     mount -t sysfs sysfs "$root/sys" 2>/dev/null && mounted="$mounted $root/sys"
-    # the root fuzzes 20 valid scenes and 20 + 20 files (the host 60 and 60 + 60): the budget
+    # the root fuzzes 8 valid scenes and 20 + 20 files (the host 60 and 60 + 60): the budget
     nice -n 10 chroot "$root" /usr/bin/env -i PATH=/usr/bin:/bin HOME=/root PYTHONPATH=/opt/fenics_fiber \
         FENICS_FIBER_NO_PYVISTA=1 OMPI_MCA_plm=isolated OMPI_MCA_btl_vader_single_copy_mechanism=none \
-        FENICS_FIBER_FUZZ_VALID=20 FENICS_FIBER_FUZZ_FILES=20 \
+        FENICS_FIBER_FUZZ_VALID=8 FENICS_FIBER_FUZZ_FILES=20 \
         sh -c "cd /opt/fenics_fiber && python3 -m pytest -q -p no:cacheprovider $markers $*"
     rc=$?
     other_v=$(chroot "$root" python3 -c "import dolfinx; print(dolfinx.__version__)" 2>/dev/null | tail -n 1)

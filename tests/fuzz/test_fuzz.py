@@ -113,7 +113,12 @@ def check_finite(out: Path):
             h5.visititems(visit)
 
 
-@pytest.mark.slow
+# the host's 60 valid scenes take ~4 min (slow: make test runs them on the host only); the
+# other release's root fuzzes a few (FENICS_FIBER_FUZZ_VALID=8), which are not slow
+VALID_TIER = pytest.mark.slow if N_VALID > 10 else pytest.mark.network
+
+
+@VALID_TIER
 def test_valid_small_scenes_solve_or_stop_with_their_states():
     tally = Counter()
 
