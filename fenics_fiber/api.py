@@ -213,9 +213,9 @@ def movie(run_dir: str | Path, out: str | Path | None = None, *, level: float | 
     highest recovered) and the recovery from it, one frame per saved state, fibers coloured
     by axial force (analysis/movie.py); default RUN/movie_<level>.gif. Returns its path."""
     from fenics_fiber.analysis.movie import write_movie
-    Run(run_dir)                # verified before the lock is taken
-    with holding(Path(run_dir)):
-        return write_movie(run_dir, out, level=level, fps=fps, window=window)
+    run = Run(run_dir)          # verified before the lock is taken
+    with holding(run.directory):
+        return write_movie(run, out, level=level, fps=fps, window=window)
 
 
 def _stderr(line: str):

@@ -51,6 +51,23 @@ def inclusions_text(s: dict) -> str:
             f"{load.get('contract_order')}, recovered {load.get('recover_order')})")
 
 
+def settings_text(s: dict) -> str:
+    """A resolved network scene's solver path, program, solver settings, inclusions, fibers
+    and mechanisms, for a figure's or a movie's footer."""
+    sol, load = s["solver"], s["load"]
+    path = sol["path"] + (f" (damping {s['dynamics']['damping']}, dt "
+                          f"{s['dynamics']['time_step']}, ramp {s['dynamics']['ramp_time']},"
+                          f" hold {s['dynamics']['hold_time']})"
+                          if sol["path"] == "dynamic" else " continuation")
+    program = {"cycles": f"; program cycles ({load.get('cycles')} per level)",
+               "train_sweep": f"; program train_sweep (trained {load.get('cycles')} x at "
+                              f"{load.get('train_level')})"}.get(load.get("program"), "")
+    return (f"{path}{program}; LU {sol['lu']}, rtol {sol['rtol']:g}, displacement_tol "
+            f"{sol['displacement_tol']:g}; {inclusions_text(s)}; "
+            f"{s['network']['elements_per_segment']} el/segment, EI {s['material']['EI']:g}"
+            f"{mechanisms_text(s)}")
+
+
 def mechanisms_text(s: dict) -> str:
     """The mechanisms of a resolved scene and their settings, for a figure's footer ("" when
     none is on)."""
@@ -104,25 +121,13 @@ class Study:
         s = d["scene"]
         first = next(iter(prov.values()), {})
         v = first.get("versions", {})
-        sol = s["solver"]
         flagged = sum(lv["recovered"]["flagged"]["count"] for lv in self.levels
                       if lv.get("recovered") and lv["recovered"].get("flagged")) + sum(
             lv["contracted"]["flagged"]["count"] for lv in self.levels
             if lv.get("contracted") and lv["contracted"].get("flagged"))
-        path = sol["path"] + (f" (damping {s['dynamics']['damping']}, dt "
-                              f"{s['dynamics']['time_step']}, ramp {s['dynamics']['ramp_time']},"
-                              f" hold {s['dynamics']['hold_time']})"
-                              if sol["path"] == "dynamic" else " continuation")
-        mechanisms = mechanisms_text(s)
-        load = s["load"]
-        program = {"cycles": f"; program cycles ({load.get('cycles')} per level)",
-                   "train_sweep": f"; program train_sweep (trained {load.get('cycles')} x at "
-                                  f"{load.get('train_level')})"}.get(load.get("program"), "")
         return (f"fenics_fiber {v.get('fenics_fiber', '?')}, dolfinx {v.get('dolfinx', '?')}; "
-                f"{path}{program}; LU {sol['lu']}, rtol {sol['rtol']:g}, displacement_tol "
-                f"{sol['displacement_tol']:g}; {inclusions_text(s)}; "
-                f"{s['network']['elements_per_segment']} el/segment, EI {s['material']['EI']:g}"
-                f"{mechanisms}; seeds {d['completed_seeds']}; flagged reported states: {flagged}")
+                f"{settings_text(s)}; seeds {d['completed_seeds']}; flagged reported states: "
+                f"{flagged}")
 
     def save(self, fig, name: str, written: list):
         """Write fig as DIR/figures/NAME.png and .pdf with the provenance footer; appends the

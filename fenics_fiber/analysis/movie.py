@@ -21,7 +21,7 @@ from matplotlib.animation import FuncAnimation, PillowWriter  # noqa: E402
 from matplotlib.collections import LineCollection  # noqa: E402
 from matplotlib.colors import SymLogNorm  # noqa: E402
 
-from fenics_fiber.analysis.figures import inclusions_text, mechanisms_text  # noqa: E402
+from fenics_fiber.analysis.figures import settings_text  # noqa: E402
 from fenics_fiber.errors import FenicsFiberError  # noqa: E402
 from fenics_fiber.io.run_files import Run, State  # noqa: E402
 from fenics_fiber.scene_schema import LEVEL_DECIMALS  # noqa: E402
@@ -54,22 +54,17 @@ def movie_states(run: Run, level: float | None = None) -> tuple[float, list[Stat
 def footer(doc: dict) -> str:
     """The provenance line of a movie: versions, solver path and settings, the network."""
     s, v = doc["scene"], doc["versions"]
-    sol = s["solver"]
-    return (f"fenics_fiber {v['fenics_fiber']}, dolfinx {v['dolfinx']}; {sol['path']} path; "
-            f"LU {sol['lu']}, rtol {sol['rtol']:g}, displacement_tol "
-            f"{sol['displacement_tol']:g}; {inclusions_text(s)}; "
-            f"{s['network']['elements_per_segment']} el/segment, EI {s['material']['EI']:g}"
-            f"{mechanisms_text(s)}; seed {s['network']['seed']}")
+    return (f"fenics_fiber {v['fenics_fiber']}, dolfinx {v['dolfinx']}; {settings_text(s)}; "
+            f"seed {s['network']['seed']}")
 
 
-def write_movie(run_dir: str | Path, out: str | Path | None = None, *,
-                level: float | None = None, fps: int = 8, window: float = 5.0) -> Path:
-    """Write the movie of a finished network run (default RUN/movie_<level>.gif); returns
-    its path. window: half the side of the square shown [L_f]."""
+def write_movie(run: Run, out: str | Path | None = None, *, level: float | None = None,
+                fps: int = 8, window: float = 5.0) -> Path:
+    """Write the movie of a finished network run, read and verified (default
+    RUN/movie_<level>.gif); returns its path. window: half the side of the square shown [L_f]."""
     if fps < 1 or not window > 0:
         raise MovieError("movie: --fps must be at least 1" if fps < 1 else
                          "movie: --window must be > 0")
-    run = Run(run_dir)
     level, states = movie_states(run, level)
     out = Path(out) if out else run.directory / f"movie_{level:.2f}.gif"
     inc = run.document["scene"]["inclusion"]

@@ -320,16 +320,16 @@ def _branches_on_ranks(prog: NetworkProgram, comm, say) -> list | None:
     ended = len(levels) + 1
     passed = SharedInts(comm, 1)        # levels the contraction has passed; `ended` at its end
     contraction = Task("contraction", levels[-1])   # (the expected cost, as a recovery's)
-    recoveries = longest_first([Task(f"recovery_{lv:.{LEVEL_DECIMALS}f}", lv) for lv in levels])
-    index = {t.name: i for i, t in enumerate(Task(f"recovery_{lv:.{LEVEL_DECIMALS}f}", lv)
-                                             for lv in levels)}
+    tasks = [Task(f"recovery_{lv:.{LEVEL_DECIMALS}f}", lv) for lv in levels]
+    index = {t.name: i for i, t in enumerate(tasks)}
     record = {}
 
     def mark(rec: dict):
+        """After a contraction mark's record is written: the levels at or below that mark
+        (every level is a mark) have their start states on disk."""
         if rec["name"] == "contraction":
-            reached = sum(any(abs(s["eps_r"] - lv) < MARK_TOL for s in rec["states"])
-                          for lv in levels)
-            passed.add(0, reached - passed.get(0))
+            load = rec["marks_done"][-1]["load"]
+            passed.add(0, sum(lv <= load + MARK_TOL for lv in levels) - passed.get(0))
 
     def ready(task: Task) -> bool:
         if task is contraction:
@@ -353,7 +353,7 @@ def _branches_on_ranks(prog: NetworkProgram, comm, say) -> list | None:
         return prog.recover(levels[index[task.name]], start)
 
     try:
-        done = run_when_ready(comm, [contraction] + recoveries, ready, work,
+        done = run_when_ready(comm, [contraction] + longest_first(tasks), ready, work,
                               lambda line: say(f"  {line}"))
     finally:
         passed.free()
