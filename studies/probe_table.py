@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from fenics_fiber.analysis.figures import mechanisms_text
+from fenics_fiber.analysis.provenance import mechanisms_text
 from fenics_fiber.analysis.probes import recovered_probes
 from fenics_fiber.exits import report_errors
 from fenics_fiber.io.study_files import read_study

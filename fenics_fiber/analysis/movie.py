@@ -21,7 +21,7 @@ from matplotlib.animation import FuncAnimation, PillowWriter  # noqa: E402
 from matplotlib.collections import LineCollection  # noqa: E402
 from matplotlib.colors import SymLogNorm  # noqa: E402
 
-from fenics_fiber.analysis.figures import settings_text  # noqa: E402
+from fenics_fiber.analysis.provenance import settings_text  # noqa: E402
 from fenics_fiber.errors import FenicsFiberError  # noqa: E402
 from fenics_fiber.io.run_files import Run, State  # noqa: E402
 from fenics_fiber.scene_schema import LEVEL_DECIMALS  # noqa: E402

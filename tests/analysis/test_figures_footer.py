@@ -1,6 +1,6 @@
 """The figure footer names every mechanism that was on, with its settings."""
 from fenics_fiber import scene
-from fenics_fiber.analysis.figures import mechanisms_text
+from fenics_fiber.analysis.provenance import mechanisms_text
 
 
 def test_no_mechanism_no_text():
