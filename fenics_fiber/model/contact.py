@@ -27,75 +27,103 @@ BASIS_BOUND = 1.25    # max over xi of sum_i |N_i(xi)|: a curve point moves <= t
 def p2_basis(xi: np.ndarray) -> np.ndarray:
     """(..., 3) values of the P2 basis at xi in [0, 1] (vertex 0, vertex 1, midpoint)."""
     xi = np.asarray(xi, float)
-    return np.stack([(1 - xi) * (1 - 2 * xi), xi * (2 * xi - 1), 4 * xi * (1 - xi)], axis=-1)
-
-
-def _combine(N: np.ndarray, nodes: np.ndarray) -> np.ndarray:
-    """sum_j N[k, j] nodes[k, j] of (k, 3) weights and (k, 3, 2) nodes."""
-    return N[:, 0, None] * nodes[:, 0] + N[:, 1, None] * nodes[:, 1] \
-        + N[:, 2, None] * nodes[:, 2]
+    N = np.empty(xi.shape + (3,))
+    N[..., 0] = (1 - xi) * (1 - 2 * xi)
+    N[..., 1] = xi * (2 * xi - 1)
+    N[..., 2] = 4 * xi * (1 - xi)
+    return N
 
 
 def curve_point(nodes: np.ndarray, xi: np.ndarray) -> np.ndarray:
     """(k, 2) positions on the quadratic curves `nodes` (k, 3, 2) at xi (k,)."""
-    return _combine(p2_basis(xi), nodes)
+    N = p2_basis(xi)
+    return N[:, 0, None] * nodes[:, 0] + N[:, 1, None] * nodes[:, 1] \
+        + N[:, 2, None] * nodes[:, 2]
 
 
-def _curve(nodes: np.ndarray, xi: np.ndarray):
-    """Position, first and second derivative in xi of the quadratic curves `nodes` (k, 3, 2)
-    at xi (k,)."""
-    dN = np.stack([4 * xi - 3, 4 * xi - 1, 4 - 8 * xi], axis=-1)
-    return (curve_point(nodes, xi), _combine(dN, nodes),
-            4.0 * nodes[:, 0] + 4.0 * nodes[:, 1] + -8.0 * nodes[:, 2])
+def _unit(x: np.ndarray) -> np.ndarray:
+    """x clipped to [0, 1] as np.clip(x, 0, 1) gives it (NaN kept; -0 made +0 by the added
+    0), without np.clip's per-call overhead."""
+    return np.minimum(np.maximum(x, 0.0), 1.0) + 0.0
 
 
-def _distance2(na, nb, sa, sb):
-    d = curve_point(nb, sb) - curve_point(na, sa)
-    return (d * d).sum(axis=1)
+class _Curves:
+    """Quadratic curves (k, 3, 2) as the coordinate columns of their nodes: the closest-point
+    iteration works on (k,) arrays, one per coordinate, to keep its numpy calls few."""
+
+    def __init__(self, nodes: np.ndarray):
+        (self.x0, self.y0), (self.x1, self.y1), (self.xm, self.ym) = \
+            (nodes[:, i].T for i in range(3))
+
+    def take(self, rows: np.ndarray) -> "_Curves":
+        new = object.__new__(_Curves)
+        for k, v in vars(self).items():
+            setattr(new, k, v[rows])
+        return new
+
+    def point(self, xi: np.ndarray):
+        """Position (x, y) at xi (k,)."""
+        n0, n1, nm = (1 - xi) * (1 - 2 * xi), xi * (2 * xi - 1), 4 * xi * (1 - xi)
+        return (n0 * self.x0 + n1 * self.x1 + nm * self.xm,
+                n0 * self.y0 + n1 * self.y1 + nm * self.ym)
+
+    def tangent(self, xi: np.ndarray):
+        """First derivative (x, y) in xi at xi (k,)."""
+        d0, d1, dm = 4 * xi - 3, 4 * xi - 1, 4 - 8 * xi
+        return (d0 * self.x0 + d1 * self.x1 + dm * self.xm,
+                d0 * self.y0 + d1 * self.y1 + dm * self.ym)
+
+    def curvature(self):
+        """Second derivative (x, y) in xi (constant along a quadratic)."""
+        return (4.0 * self.x0 + 4.0 * self.x1 + -8.0 * self.xm,
+                4.0 * self.y0 + 4.0 * self.y1 + -8.0 * self.ym)
 
 
-def _box_step(sa, sb, g, haa, hbb, hab):
-    """The step to the minimiser over [0, 1]^2 of the convex quadratic model
+def _distance2(a: _Curves, b: _Curves, sa, sb):
+    (xa, ya), (xb, yb) = a.point(sa), b.point(sb)
+    dx, dy = xb - xa, yb - ya
+    return dx * dx + dy * dy
+
+
+def _box_step(sa, sb, g0, g1, haa, hbb, hab):
+    """The step (da, db) to the minimiser over [0, 1]^2 of the convex quadratic model
     g . d + d . H d / 2 from (sa, sb): the Newton point if it lies inside, else the best
     minimiser along an edge (clipped to it)."""
-    det = haa * hbb - hab**2
-    best = -np.stack([hbb * g[:, 0] - hab * g[:, 1], haa * g[:, 1] - hab * g[:, 0]],
-                     axis=1) / det[:, None]
-    inside = (sa + best[:, 0] >= 0) & (sa + best[:, 0] <= 1) & (sb + best[:, 1] >= 0) \
-        & (sb + best[:, 1] <= 1)
-    value = np.where(inside, 0.5 * (g * best).sum(1), np.inf)   # the model at the optimum
-    edges = []
+    det = haa * hbb - hab * hab
+    best_a, best_b = -(hbb * g0 - hab * g1) / det, -(haa * g1 - hab * g0) / det
+    inside = (sa + best_a >= 0) & (sa + best_a <= 1) & (sb + best_b >= 0) & (sb + best_b <= 1)
+    value = np.where(inside, 0.5 * (g0 * best_a + g1 * best_b), np.inf)   # the model there
     for edge in (0.0, 1.0):
         da, db = edge - sa, edge - sb             # a on the edge and b free, then b on it
-        edges.append(np.stack([da, np.clip(sb - (g[:, 1] + hab * da) / hbb, 0, 1) - sb], 1))
-        edges.append(np.stack([np.clip(sa - (g[:, 0] + hab * db) / haa, 0, 1) - sa, db], 1))
-    for d in edges:
-        q = (g * d).sum(1) + 0.5 * (haa * d[:, 0]**2 + 2 * hab * d[:, 0] * d[:, 1]
-                                    + hbb * d[:, 1]**2)
-        better = q < value
-        best, value = np.where(better[:, None], d, best), np.where(better, q, value)
-    return best
+        for d0, d1 in ((da, _unit(sb - (g1 + hab * da) / hbb) - sb),
+                       (_unit(sa - (g0 + hab * db) / haa) - sa, db)):
+            q = (g0 * d0 + g1 * d1) + 0.5 * (haa * (d0 * d0) + 2 * hab * d0 * d1
+                                             + hbb * (d1 * d1))
+            better = q < value
+            best_a, best_b = np.where(better, d0, best_a), np.where(better, d1, best_b)
+            value = np.where(better, q, value)
+    return best_a, best_b
 
 
-def _newton_step(na, nb, sa, sb, f):
+def _newton_step(a: _Curves, b: _Curves, sa, sb, f):
     """One projected Newton iteration with backtracking on 1/2 |x_b - x_a|^2 over
     [0, 1]^2: the new (sa, sb, f) of each pair."""
-    xa, ta, aa = _curve(na, sa)
-    xb, tb, ab = _curve(nb, sb)
-    d = xb - xa
-    g = np.stack([-(d * ta).sum(1), (d * tb).sum(1)], axis=1)
-    haa, hbb, hab = (ta * ta).sum(1) - (d * aa).sum(1), (tb * tb).sum(1) + (d * ab).sum(1), \
-        -(ta * tb).sum(1)
-    convex = (haa > 0) & (haa * hbb - hab**2 > 0)
-    haa = np.where(convex, haa, (ta * ta).sum(1))        # else Gauss-Newton
-    hbb = np.where(convex, hbb, (tb * tb).sum(1))
+    (xa, ya), (xb, yb) = a.point(sa), b.point(sb)
+    (tax, tay), (tbx, tby) = a.tangent(sa), b.tangent(sb)
+    (aax, aay), (abx, aby) = a.curvature(), b.curvature()
+    dx, dy = xb - xa, yb - ya
+    g0, g1 = -(dx * tax + dy * tay), dx * tbx + dy * tby
+    tata, tbtb = tax * tax + tay * tay, tbx * tbx + tby * tby
+    haa, hbb = tata - (dx * aax + dy * aay), tbtb + (dx * abx + dy * aby)
+    hab = -(tax * tbx + tay * tby)
+    convex = (haa > 0) & (haa * hbb - hab * hab > 0)
+    haa, hbb = np.where(convex, haa, tata), np.where(convex, hbb, tbtb)   # else Gauss-Newton
     damp = 1e-9 * (haa + hbb) + 1e-300
-    step = _box_step(sa, sb, g, haa + damp, hbb + damp, hab)
+    step_a, step_b = _box_step(sa, sb, g0, g1, haa + damp, hbb + damp, hab)
     scale = np.ones(len(sa))
     for _ in range(5):                                   # backtracking
-        trial_a = np.clip(sa + scale * step[:, 0], 0, 1)
-        trial_b = np.clip(sb + scale * step[:, 1], 0, 1)
-        f_new = _distance2(na, nb, trial_a, trial_b)
+        trial_a, trial_b = _unit(sa + scale * step_a), _unit(sb + scale * step_b)
+        f_new = _distance2(a, b, trial_a, trial_b)
         worse = f_new > f
         if not worse.any():
             break
@@ -111,15 +139,18 @@ def closest_points(na: np.ndarray, nb: np.ndarray, sa: np.ndarray, sb: np.ndarra
     1/2 |x_b - x_a|^2 from (sa, sb). A pair that an iteration leaves unchanged has converged
     (the next would leave it so too) and iterates no more."""
     sa, sb = sa.astype(float).copy(), sb.astype(float).copy()
-    f = _distance2(na, nb, sa, sb)
+    a, b = _Curves(na), _Curves(nb)
+    f = _distance2(a, b, sa, sb)
     active = np.arange(len(sa))
     for _ in range(NEWTON_ITERATIONS):
         if not active.size:
             break
-        new = _newton_step(na[active], nb[active], sa[active], sb[active], f[active])
+        new = _newton_step(a, b, sa[active], sb[active], f[active])
         moved = (new[0] != sa[active]) | (new[1] != sb[active]) | (new[2] != f[active])
         sa[active], sb[active], f[active] = new
         active = active[moved]
+        if not moved.all():
+            a, b = a.take(moved), b.take(moved)
     return np.sqrt(f), sa, sb
 
 
