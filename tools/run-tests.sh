@@ -10,12 +10,12 @@ suite=$(tools/other-debian-suite.sh) || exit 1
 root=${OTHER_ROOT:-/var/cache/fenics_fiber/debian-$suite}
 host_log=$(mktemp /tmp/fenics-fiber-host-tests.XXXXXX)
 slow_log=$(mktemp /tmp/fenics-fiber-host-slow-tests.XXXXXX)
+docs_log=$(mktemp /tmp/fenics-fiber-docs.XXXXXX)
 
 check() {  # pytest exit code -> ours; 5 (no test collected) is a failure here
     case "$1" in
         0) return 0 ;;
         5) echo "run-tests: $2: pytest collected no test" >&2; return 1 ;;
-        9) echo "run-tests: $2: the documentation build (make docs) failed" >&2; return 1 ;;
         *) echo "run-tests: $2: tests failed (pytest exit $1)" >&2; return 1 ;;
     esac
 }
@@ -25,17 +25,17 @@ check() {  # pytest exit code -> ours; 5 (no test collected) is a failure here
 host="host (Debian $(cat /etc/debian_version))"
 host_v=$(.venv/bin/python -c "import dolfinx; print(dolfinx.__version__)")
 echo "run-tests: $host suite on dolfinx $host_v runs alongside the root's (logs: $host_log,"\
-     "$slow_log)"
-# the host in two processes: its slow tests, and the others followed by the documentation
-# build (its literate demos run there); the root's suite is the third. The slow tests are the
-# longest chain (~900 s of one core here), so the other two run at a lower priority (nice)
-# and share what it leaves.
+     "$slow_log, $docs_log)"
+# the host in three processes: its slow tests, the others, and the documentation build (its
+# literate demos run there); the root's suite is the fourth. The slow tests are the longest
+# chain, so the others run at a lower priority (nice) and share what it leaves.
 .venv/bin/python -m pytest -q -m slow "$@" >"$slow_log" 2>&1 &
 slow_pid=$!
-( nice -n 10 .venv/bin/python -m pytest -q -m "not slow" "$@"; rc=$?
-  nice -n 10 tools/build-docs.sh || exit 9; exit $rc ) >"$host_log" 2>&1 &
+nice -n 10 .venv/bin/python -m pytest -q -m "not slow" "$@" >"$host_log" 2>&1 &
 host_pid=$!
-trap 'kill "$host_pid" "$slow_pid" 2>/dev/null' EXIT
+nice -n 10 tools/build-docs.sh >"$docs_log" 2>&1 &
+docs_pid=$!
+trap 'kill "$host_pid" "$slow_pid" "$docs_pid" 2>/dev/null' EXIT
 
 # the root runs all but the slow tests (ROOT_MARKERS= for everything: make test-all)
 markers=${ROOT_MARKERS-'-m "not slow"'}
@@ -63,14 +63,19 @@ wait "$slow_pid"
 slow_rc=$?
 wait "$host_pid"
 host_rc=$?
+wait "$docs_pid"
+docs_rc=$?
 trap - EXIT
 echo "run-tests: the $host suite, slow tests:"
 cat "$slow_log"
-echo "run-tests: the $host suite, the other tests and the documentation:"
+echo "run-tests: the $host suite, the other tests:"
 cat "$host_log"
+echo "run-tests: the documentation build:"
+cat "$docs_log"
 check $slow_rc "$host, slow tests" || exit 1
 check $host_rc "$host" || exit 1
+[ "$docs_rc" = 0 ] || { echo "run-tests: the documentation build (make docs) failed" >&2; exit 1; }
 [ -n "${other_v:-}" ] || exit 1
 check $rc "Debian $suite root" || exit 1
-rm -f "$host_log" "$slow_log"
+rm -f "$host_log" "$slow_log" "$docs_log"
 echo "run-tests: passed on dolfinx $host_v (host) and dolfinx $other_v (Debian $suite root)"

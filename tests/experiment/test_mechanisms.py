@@ -149,6 +149,7 @@ def test_formation_is_rate_independent_and_leaves_a_residue(tmp_path, formed, el
     assert end["energy"] > 1e-4 > elastic_end["energy"]
 
 
+@pytest.mark.slow          # beside the other users of `formed`: its run is made once
 def test_every_event_is_located_or_said_not_to_be(formed):
     out, doc = formed
     events = link_events(out)[1]
