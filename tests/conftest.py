@@ -64,14 +64,12 @@ def cli_in_process(*args, cwd=ROOT):
 
 
 def run_cli(scene_name: str, out, sets) -> dict:
-    """`fenics-fiber run scenes/<scene_name>.toml --set S ... --out out` in a subprocess,
+    """`fenics-fiber run scenes/<scene_name>.toml --set S ... --out out` in this process
+    (cli_in_process: the command's own code, without a new interpreter's ~2 s of imports),
     asserting exit 0; returns its results.json."""
     import json
-    import subprocess
-    import sys
-    args = [sys.executable, "-m", "fenics_fiber.cli", "run", str(SCENES / f"{scene_name}.toml"),
-            *sum((["--set", s] for s in sets), []), "--out", str(out)]
-    p = subprocess.run(args, capture_output=True, text=True, cwd=ROOT)
+    p = cli_in_process("run", SCENES / f"{scene_name}.toml",
+                       *sum((["--set", s] for s in sets), []), "--out", out)
     assert p.returncode == 0, p.stderr[-2000:]
     return json.loads((Path(out) / "results.json").read_text())
 

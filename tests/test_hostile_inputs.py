@@ -249,39 +249,37 @@ def test_disk_that_fills_during_the_run(tmpfs, size):
 
 
 # -- figures and study directories -------------------------------------------------------------
-@pytest.mark.network
 def test_figures_on_what_is_not_a_study(tmp_path):
-    refused(cli("figures", tmp_path / "missing"), "missing", "not a directory")
-    refused(cli("figures", tmp_path), str(tmp_path), "no study.json")
+    refused(cli_in_process("figures", tmp_path / "missing"), "missing", "not a directory")
+    refused(cli_in_process("figures", tmp_path), str(tmp_path), "no study.json")
     f = tmp_path / "file"
     f.write_text("x")
-    refused(cli("figures", f), str(f), "not a directory")
+    refused(cli_in_process("figures", f), str(f), "not a directory")
     run_dir = tmp_path / "run"
     run_dir.mkdir()
     (run_dir / "results.json").write_text("{}")
-    refused(cli("figures", run_dir), "single run")
+    refused(cli_in_process("figures", run_dir), "single run")
     assert not (run_dir / "figures").exists() and not (tmp_path / "figures").exists()
 
 
-@pytest.mark.network
 def test_figures_on_a_damaged_or_foreign_study_json(tmp_path):
     (tmp_path / "study.json").write_text('{"format": "fenics_fiber.study/1", "lev')
-    refused(cli("figures", tmp_path), "study.json", "not complete JSON")
+    refused(cli_in_process("figures", tmp_path), "study.json", "not complete JSON")
     (tmp_path / "study.json").write_text(json.dumps({"format": "something/else", "r": []}))
-    refused(cli("figures", tmp_path), "study.json", "no checksum")
+    refused(cli_in_process("figures", tmp_path), "study.json", "no checksum")
     write_json(tmp_path / "study.json", {"format": "something/else"})
-    refused(cli("figures", tmp_path), "study.json", "not a fenics_fiber.study/1")
+    refused(cli_in_process("figures", tmp_path), "study.json", "not a fenics_fiber.study/1")
     doc = json.loads((tmp_path / "study.json").read_text())
     doc["format"] = "fenics_fiber.study/1"          # edited by hand: the checksum fails
     (tmp_path / "study.json").write_text(json.dumps(doc))
-    refused(cli("figures", tmp_path), "study.json", "checksum")
+    refused(cli_in_process("figures", tmp_path), "study.json", "checksum")
     assert not (tmp_path / "figures").exists()
 
 
 def test_figures_of_a_study_with_no_finished_seed(tmp_path):
     write_json(tmp_path / "study.json", {"format": "fenics_fiber.study/1",
                                          "completed_seeds": [], "levels": [], "r": []})
-    refused(cli("figures", tmp_path), "no seed", "nothing to draw")
+    refused(cli_in_process("figures", tmp_path), "no seed", "nothing to draw")
     assert not (tmp_path / "figures").exists()
 
 

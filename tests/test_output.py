@@ -5,7 +5,7 @@ import sys
 
 import numpy as np
 import pytest
-from conftest import ROOT, SCENES
+from conftest import ROOT, SCENES, cli_in_process
 
 NO_PYVISTA = os.environ.get("FENICS_FIBER_NO_PYVISTA") == "1"   # set in the Debian-13 root only
 
@@ -91,10 +91,8 @@ def test_network_xdmf_and_fig3_demo(tmp_path):
     """Network XDMF carries excess length per fiber; the Fig. 3a-b demo renders from it."""
     from fenics_fiber.io.xdmf import read_xdmf
     run = tmp_path / "run"
-    p = subprocess.run([sys.executable, "-m", "fenics_fiber.cli", "run",
-                        str(ROOT / "scenes" / "paper.toml"), "--set", "network.domain_size=10",
-                        "--set", "load.levels=[0.3]", "--out", str(run)],
-                       capture_output=True, text=True, cwd=ROOT)
+    p = cli_in_process("run", SCENES / "paper.toml", "--set", "network.domain_size=8",
+                       "--set", "load.levels=[0.3]", "--out", run)
     assert p.returncode == 0, p.stderr[-2000:]
     data = read_xdmf(run / "xdmf" / "contraction.xdmf")
     assert {"u", "theta", "axial_force", "excess_length"} <= set(data["series"])

@@ -56,6 +56,7 @@ class _Curves:
             (nodes[:, i].T for i in range(3))
 
     def take(self, rows: np.ndarray) -> "_Curves":
+        """The curves `rows` (an index or mask array) of these."""
         new = object.__new__(_Curves)
         for k, v in vars(self).items():
             setattr(new, k, v[rows])

@@ -1,4 +1,6 @@
-"""Mechanisms on a 10 L_f network: off builds nothing; enabled out of reach gives the elastic
+"""Mechanisms on small networks: plasticity on 10 L_f (seed 1), cross-links on 8 L_f (seed 3,
+where links form in every branch and break at the critical force, some in a cascade). Off
+builds nothing; enabled out of reach gives the elastic
 results to round-off (other kernels: conftest.assert_same_to_roundoff); plasticity and
 cross-link formation are rate independent (the step halved
 twice); every branch starts from its start state's internal variables and links, also when
@@ -12,20 +14,34 @@ from conftest import assert_same_to_roundoff, run_cli
 
 pytestmark = pytest.mark.network
 
-BASE = ["network.domain_size=10", "load.levels=[0.2, 0.4]", "output.xdmf=false"]
+BASE = ["load.levels=[0.2, 0.4]", "output.xdmf=false"]
+PLASTIC_NETWORK = ["network.domain_size=10", "network.seed=1"]
+LINK_NETWORK = ["network.domain_size=8", "network.seed=3"]
 PLASTIC = ["mechanisms.plasticity.enabled=true", "mechanisms.plasticity.yield_strain=0.002"]
 VALUES = ("energy", "residual", "newton_correction", "min_eigenvalue", "negative_eigenvalues",
           "max_displacement", "excess_length_2Lf", "tension_fraction_2Lf", "eps_r")
 
 
-def run(out, *sets):
-    return run_cli("paper", out, [*BASE, *sets])
+def run(out, *sets, network=PLASTIC_NETWORK):
+    return run_cli("paper", out, [*network, *BASE, *sets])
+
+
+def run_links(out, *sets):
+    return run(out, *sets, network=LINK_NETWORK)
 
 
 @pytest.fixture(scope="module")
 def elastic(tmp_path_factory):
+    """The elastic run of the plasticity tests' network."""
     out = tmp_path_factory.mktemp("mech") / "elastic"
     return out, run(out)
+
+
+@pytest.fixture(scope="module")
+def elastic_links(tmp_path_factory):
+    """The elastic run of the cross-link tests' network."""
+    out = tmp_path_factory.mktemp("mech") / "elastic_links"
+    return out, run_links(out)
 
 
 @pytest.fixture(scope="module")
@@ -98,7 +114,7 @@ BRANCHES = ("contraction", "recovery_0.2000", "recovery_0.4000")
 @pytest.fixture(scope="module")
 def formed(tmp_path_factory):
     out = tmp_path_factory.mktemp("mech") / "formed"
-    return out, run(out, *FORMATION)
+    return out, run_links(out, *FORMATION)
 
 
 def link_events(out):
@@ -114,11 +130,11 @@ def final_energies(doc):
             if s["eps_r"] in (0.0, 0.2, 0.4) and s["how"] != "event"}
 
 
-def test_formation_out_of_reach_gives_the_elastic_results(tmp_path, elastic):
+def test_formation_out_of_reach_gives_the_elastic_results(tmp_path, elastic_links):
     # a capture distance alone is never out of reach: elastic fibers pass through each
     # other (distance 0); at this angle only exactly parallel cells could link
-    out, ref = elastic
-    doc = run(tmp_path / "null", *FORMATION, "mechanisms.formation.max_angle=1e-9",
+    out, ref = elastic_links
+    doc = run_links(tmp_path / "null", *FORMATION, "mechanisms.formation.max_angle=1e-9",
               "mechanisms.formation.capture_distance=1e-9")
     assert doc["effects"]["mechanisms"] == ["formation"]
     assert_same_to_roundoff(ref["states"], doc["states"], VALUES + ("potential",), out,
@@ -127,24 +143,22 @@ def test_formation_out_of_reach_gives_the_elastic_results(tmp_path, elastic):
 
 
 @pytest.mark.slow
-def test_formation_is_rate_independent_and_leaves_a_residue(tmp_path, formed, elastic):
+def test_formation_is_rate_independent_and_leaves_a_residue(tmp_path, formed, elastic_links):
     out, coarse = formed
-    fine = run(tmp_path / "fine", *FORMATION, "load.record_every=0.005")     # steps / 4
+    fine = run_links(tmp_path / "fine", *FORMATION, "load.record_every=0.005")   # steps / 4
     a, b = link_events(out)[0], link_events(tmp_path / "fine")[0]
-    # the same links in the same order; on this network one pair grazes the capture
-    # distance inside a step of the recovery from 40% and forms later with the coarse step
-    # (docs/model.md section 10), so there only the same links
-    assert a["contraction"] == b["contraction"] and len(a["contraction"]) > 10
-    assert a["recovery_0.2000"] == b["recovery_0.2000"]
-    assert sorted(a["recovery_0.4000"]) == sorted(b["recovery_0.4000"])
+    # the same links in the same order in every branch (a pair that grazes the capture
+    # distance inside a step may form at another step: docs/model.md section 10; on this
+    # network none does)
+    assert a == b and len(a["contraction"]) > 10
+    assert all(a[branch] for branch in BRANCHES)
     ea, eb = final_energies(coarse), final_energies(fine)
     assert ea.keys() == eb.keys()
     for key in ea:
-        if key[:2] != ("recovery", 0.4):
-            assert eb[key] == pytest.approx(ea[key], rel=1e-6)
+        assert eb[key] == pytest.approx(ea[key], rel=1e-6)
     # the links hold the matrix deformed after recovery, a certified stable state
     end = [s for s in coarse["states"] if s["phase"] == "recovery"][-1]
-    elastic_end = [s for s in elastic[1]["states"] if s["phase"] == "recovery"][-1]
+    elastic_end = [s for s in elastic_links[1]["states"] if s["phase"] == "recovery"][-1]
     assert end["eps_r"] == 0.0 and not end["flagged"] and end["links"] > 0
     assert end["energy"] > 1e-4 > elastic_end["energy"]
 
@@ -176,7 +190,7 @@ def test_each_recovery_starts_from_its_levels_links(tmp_path, formed):
     copy = tmp_path / "copy"
     subprocess.run(["cp", "-a", str(out), str(copy)], check=True)
     (copy / "branches" / "recovery_0.4000.json").unlink()
-    again = run(copy, *FORMATION)
+    again = run_links(copy, *FORMATION)
     keys = VALUES + ("links", "links_formed", "potential")
     old = [{k: s[k] for k in keys} for s in doc["states"] if s["level"] == 0.4]
     new = [{k: s[k] for k in keys} for s in again["states"] if s["level"] == 0.4]
@@ -185,13 +199,19 @@ def test_each_recovery_starts_from_its_levels_links(tmp_path, formed):
 
 @pytest.mark.slow
 def test_rupture_breaks_links_at_the_critical_force(tmp_path):
-    doc = run(tmp_path / "rupture", *FORMATION, "mechanisms.rupture.enabled=true")
+    doc = run_links(tmp_path / "rupture", *FORMATION, "mechanisms.rupture.enabled=true")
     assert doc["effects"]["mechanisms"] == ["formation", "rupture"]
     critical = 5 * np.pi**2 * doc["scene"]["material"]["EI"]
-    events = link_events(tmp_path / "rupture")[1]
-    broken = [e for ev in events.values() for e in ev if e["event"] == "link_broken"]
-    assert broken and all(e["located"] for e in broken)
-    for e in broken:     # just past it: the load is located to 1e-6, forces rise steeply
-        assert critical <= e["force"] < critical * (1 + 1e-3)
+    crossings = cascades = 0
+    for ev in link_events(tmp_path / "rupture")[1].values():
+        broken = [e for e in ev if e["event"] == "link_broken"]
+        for i, e in enumerate(broken):
+            assert e["located"] and critical <= e["force"]
+            if e["force"] < critical * (1 + 1e-3):  # just past it: the load is located to
+                crossings += 1                      # 1e-6, forces rise steeply
+            else:   # past it at once, when an earlier break at this load moved its share here
+                assert i > 0 and broken[i - 1]["load"] == e["load"], e
+                cascades += 1
+    assert crossings and cascades
     for s in doc["states"]:
         assert s["links"] == s["links_formed"] - s["links_broken"]

@@ -1,4 +1,4 @@
-"""The ensemble on a small network (10 L_f): metrics from saved states, serial = MPI, resume,
+"""The ensemble on a small network (8 L_f): metrics from saved states, serial = MPI, resume,
 and figures drawn from the study's files alone."""
 import json
 import re
@@ -12,7 +12,7 @@ from conftest import ENV_BEFORE_MPI, ROOT, SCENES
 
 pytestmark = pytest.mark.network
 
-SMALL = ["network.domain_size=10", "output.xdmf=false", "load.levels=[0.2, 0.4]",
+SMALL = ["network.domain_size=8", "output.xdmf=false", "load.levels=[0.2, 0.4]",
          "study.seeds=[1, 2]"]
 CLI = [sys.executable, "-m", "fenics_fiber.cli"]
 

@@ -1,12 +1,10 @@
 """network.file: a network is used exactly as its file says (checked entry by entry), and a
 saved network loaded back gives bitwise the results of the generated one."""
 import json
-import subprocess
-import sys
 
 import numpy as np
 import pytest
-from conftest import ROOT, SCENES
+from conftest import ROOT, SCENES, cli_in_process
 
 from fenics_fiber import scene
 from fenics_fiber.network.cut import network_label, scene_network
@@ -19,8 +17,7 @@ SMALL = ["network.domain_size=8", "load.levels=[0.2, 0.4]", "output.xdmf=false"]
 
 
 def cli(*args):
-    return subprocess.run([sys.executable, "-m", "fenics_fiber.cli", *map(str, args)],
-                          capture_output=True, text=True, cwd=ROOT)
+    return cli_in_process(*args)
 
 
 def scene_with(path, *sets):
