@@ -15,6 +15,7 @@ from pathlib import Path
 
 from fenics_fiber.errors import FenicsFiberError
 from fenics_fiber.experiment.run_recipe import execute, quiet
+from fenics_fiber.experiment.tasks import wait_for_all
 from fenics_fiber.io.lock import OutputLock
 from fenics_fiber.io.run_files import Run, open_run
 from fenics_fiber.io.study_files import Study, Sweep, open_study, open_sweep, read_study
@@ -85,7 +86,7 @@ def run(scene: Scene | str | Path, out: str | Path, *, comm=None, progress=None,
     with ExitStack() as held:       # rank 0 holds the directory; every rank stops on a refusal
         _on_rank0(comm, lambda: held.enter_context(_claimed(scene, out, comm.size)))
         execute(scene, Path(out), comm, progress or (lambda line: None), step_progress)
-    comm.Barrier()
+    wait_for_all(comm)
     return open_run(out)
 
 
@@ -141,7 +142,7 @@ def study(scene: Scene | str | Path, out: str | Path, *, comm=None, progress=Non
         quiet()
         run_study(scene.to_dict(), scene.file, list(scene.overrides), Path(out), comm,
                   progress or (lambda line: None), metrics_only)
-    comm.Barrier()
+    wait_for_all(comm)
     return open_study(out)
 
 
@@ -187,7 +188,7 @@ def sweep(scene: Scene | str | Path, vary, out: str | Path, *, comm=None,
         _on_rank0(comm, claim)
         quiet()
         run_sweep(scene, vary, Path(out), comm, progress or (lambda line: None))
-    comm.Barrier()
+    wait_for_all(comm)
     return open_sweep(out)
 
 

@@ -2,22 +2,35 @@
 # The test command: ruff, then the suite on the host's dolfinx (every test) and the
 # documentation build (its demos run) and, side by side, inside a cached root of the other
 # Debian release (dolfinx 0.5.2 <-> 0.9.0) every test but the slow ones (ROOT_MARKERS= for
-# all of them: make test-all). The root's output streams; the host's follows when both are done.
-# Fails if either half fails or collects no test.
+# all of them: make test-all). The root's first part streams; every other part's log follows
+# when all are done. Fails if any part fails or collects no test.
+#
+# The parts run side by side at one priority, each a third or less of the longest, so the two
+# cores stay busy to the end: the host's slow tests in two (the longest files, fuzzing and
+# the mechanisms, apart from the rest), its other tests in two (tests/experiment apart), the
+# documentation build, and the root's tests in two (tests/experiment apart).
 set -uo pipefail
 cd "$(dirname "$0")/.."
 suite=$(tools/other-debian-suite.sh) || exit 1
 root=${OTHER_ROOT:-/var/cache/fenics_fiber/debian-$suite}
-host_log=$(mktemp /tmp/fenics-fiber-host-tests.XXXXXX)
-slow_log=$(mktemp /tmp/fenics-fiber-host-slow-tests.XXXXXX)
-slow2_log=$(mktemp /tmp/fenics-fiber-host-slow2-tests.XXXXXX)
-docs_log=$(mktemp /tmp/fenics-fiber-docs.XXXXXX)
+apart='test_fuzz or test_regressions or test_mechanisms'
 
-check() {  # pytest exit code -> ours; 5 (no test collected) is a failure here
+names=() pids=() logs=()
+start() {  # start NAME COMMAND...: a part in the background, its output to its own log
+    local log
+    log=$(mktemp "/tmp/fenics-fiber-tests-${#names[@]}.XXXXXX")
+    names+=("$1") logs+=("$log")
+    shift
+    "$@" >"$log" 2>&1 &
+    pids+=($!)
+}
+trap 'kill "${pids[@]}" 2>/dev/null' EXIT
+
+check() {  # exit code, part name -> ours; 5 (no test collected) is a failure here
     case "$1" in
         0) return 0 ;;
         5) echo "run-tests: $2: pytest collected no test" >&2; return 1 ;;
-        *) echo "run-tests: $2: tests failed (pytest exit $1)" >&2; return 1 ;;
+        *) echo "run-tests: $2: failed (exit $1)" >&2; return 1 ;;
     esac
 }
 
@@ -25,25 +38,24 @@ check() {  # pytest exit code -> ours; 5 (no test collected) is a failure here
 
 host="host (Debian $(cat /etc/debian_version))"
 host_v=$(.venv/bin/python -c "import dolfinx; print(dolfinx.__version__)")
-echo "run-tests: $host suite on dolfinx $host_v runs alongside the root's (logs: $host_log,"\
-     "$slow_log, $slow2_log, $docs_log)"
-# the host in four processes: its slow tests in two halves (the longest files, fuzzing and
-# the mechanisms, apart from the rest), its other tests, and the documentation build (its
-# literate demos run there); the root's suite is the fifth. No one of them is more than a
-# third of the work, so all run at one priority and the two cores stay busy to the end.
-apart='test_fuzz or test_regressions or test_mechanisms'
-.venv/bin/python -m pytest -q -m slow -k "$apart" "$@" >"$slow_log" 2>&1 &
-slow_pid=$!
-.venv/bin/python -m pytest -q -m slow -k "not ($apart)" "$@" >"$slow2_log" 2>&1 &
-slow2_pid=$!
-.venv/bin/python -m pytest -q -m "not slow" "$@" >"$host_log" 2>&1 &
-host_pid=$!
-tools/build-docs.sh >"$docs_log" 2>&1 &
-docs_pid=$!
-trap 'kill "$host_pid" "$slow_pid" "$slow2_pid" "$docs_pid" 2>/dev/null' EXIT
+echo "run-tests: $host suite on dolfinx $host_v runs alongside the root's"
+pytest=(.venv/bin/python -m pytest -q)
+start "$host, slow tests ($apart)" "${pytest[@]}" -m slow -k "$apart" "$@"
+start "$host, the other slow tests" "${pytest[@]}" -m slow -k "not ($apart)" "$@"
+start "$host, tests/experiment" "${pytest[@]}" -m "not slow" -k experiment "$@"
+start "$host, the other tests" "${pytest[@]}" -m "not slow" -k "not experiment" "$@"
+start "the documentation build" tools/build-docs.sh
 
-# the root runs all but the slow tests (ROOT_MARKERS= for everything: make test-all)
+# the root runs all but the slow tests (ROOT_MARKERS= for everything: make test-all); it
+# fuzzes 8 valid scenes and 20 + 20 files (the host 60 and 60 + 60): the budget
 markers=${ROOT_MARKERS-'-m "not slow"'}
+in_root() {  # in_root KEYWORDS: pytest in the root on the tests that KEYWORDS select
+    chroot "$root" /usr/bin/env -i PATH=/usr/bin:/bin HOME=/root PYTHONPATH=/opt/fenics_fiber \
+        FENICS_FIBER_NO_PYVISTA=1 OMPI_MCA_plm=isolated \
+        OMPI_MCA_btl_vader_single_copy_mechanism=none \
+        FENICS_FIBER_FUZZ_VALID=8 FENICS_FIBER_FUZZ_FILES=20 \
+        sh -c "cd /opt/fenics_fiber && python3 -m pytest -q -p no:cacheprovider $markers -k '$1' ${*:2}"
+}
 rc=1
 mounted=""
 if tools/other-debian-root.sh "$root" "$suite" >/dev/null; then
@@ -52,40 +64,29 @@ if tools/other-debian-root.sh "$root" "$suite" >/dev/null; then
     tar --exclude=./.venv --exclude=./.git --exclude=./out -cf - . | tar -xf - -C "$src"
     mount -t proc proc "$root/proc" 2>/dev/null && mounted="$root/proc"
     mount -t sysfs sysfs "$root/sys" 2>/dev/null && mounted="$mounted $root/sys"
-    # the root fuzzes 8 valid scenes and 20 + 20 files (the host 60 and 60 + 60): the budget
-    chroot "$root" /usr/bin/env -i PATH=/usr/bin:/bin HOME=/root PYTHONPATH=/opt/fenics_fiber \
-        FENICS_FIBER_NO_PYVISTA=1 OMPI_MCA_plm=isolated OMPI_MCA_btl_vader_single_copy_mechanism=none \
-        FENICS_FIBER_FUZZ_VALID=8 FENICS_FIBER_FUZZ_FILES=20 \
-        sh -c "cd /opt/fenics_fiber && python3 -m pytest -q -p no:cacheprovider $markers $*"
+    start "Debian $suite root, the other tests" in_root "not experiment" "$@"
+    echo "run-tests: Debian $suite root, tests/experiment:"
+    in_root experiment "$@"
     rc=$?
     other_v=$(chroot "$root" python3 -c "import dolfinx; print(dolfinx.__version__)" 2>/dev/null | tail -n 1)
-    for m in $mounted; do umount "$m"; done
 else
     echo "run-tests: could not build $root" >&2
 fi
 
-wait "$slow_pid"
-slow_rc=$?
-wait "$slow2_pid"
-slow2_rc=$?
-wait "$host_pid"
-host_rc=$?
-wait "$docs_pid"
-docs_rc=$?
+codes=()
+for pid in "${pids[@]}"; do
+    wait "$pid"
+    codes+=($?)
+done
 trap - EXIT
-echo "run-tests: the $host suite, slow tests ($apart):"
-cat "$slow_log"
-echo "run-tests: the $host suite, the other slow tests:"
-cat "$slow2_log"
-echo "run-tests: the $host suite, the other tests:"
-cat "$host_log"
-echo "run-tests: the documentation build:"
-cat "$docs_log"
-check $slow_rc "$host, slow tests ($apart)" || exit 1
-check $slow2_rc "$host, the other slow tests" || exit 1
-check $host_rc "$host" || exit 1
-[ "$docs_rc" = 0 ] || { echo "run-tests: the documentation build (make docs) failed" >&2; exit 1; }
-[ -n "${other_v:-}" ] || exit 1
-check $rc "Debian $suite root" || exit 1
-rm -f "$host_log" "$slow_log" "$slow2_log" "$docs_log"
+for m in $mounted; do umount "$m"; done
+failed=0
+check "$rc" "Debian $suite root, tests/experiment" || failed=1
+for i in "${!names[@]}"; do
+    echo "run-tests: ${names[$i]}:"
+    cat "${logs[$i]}"
+    check "${codes[$i]}" "${names[$i]}" || failed=1
+done
+[ "$failed" = 0 ] && [ -n "${other_v:-}" ] || exit 1
+rm -f "${logs[@]}"
 echo "run-tests: passed on dolfinx $host_v (host) and dolfinx $other_v (Debian $suite root)"

@@ -28,6 +28,7 @@ from fenics_fiber.experiment.programs import (
     train_sweep,
 )
 from fenics_fiber.experiment.records import BranchRecord
+from fenics_fiber.experiment.tasks import wait_for_all
 from fenics_fiber.io.files import read_json
 from fenics_fiber.io.xdmf import BeamXDMF
 from fenics_fiber.model.network import NetworkModel
@@ -408,7 +409,7 @@ def _run_on_ranks(scene: dict, out: Path, comm, progress, step_progress) -> dict
     parallel = parallel_branches(scene)
     if parallel:
         computed = _branches_on_ranks(prog, comm, say)
-    comm.Barrier()
+    wait_for_all(comm)
     if rank != 0:
         return None
     if parallel:                         # the document from the records: every branch reused

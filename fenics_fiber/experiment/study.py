@@ -26,7 +26,7 @@ from fenics_fiber.analysis.run_metrics import evaluate_run
 from fenics_fiber.experiment.budget import expected_seconds
 from fenics_fiber.experiment.network_program import parallel_branches
 from fenics_fiber.experiment.run_recipe import execute
-from fenics_fiber.experiment.tasks import Task, run_tasks
+from fenics_fiber.experiment.tasks import Task, run_tasks, wait_for_all
 from fenics_fiber.io.files import DamagedFile, read_json, verify, write_json
 from fenics_fiber.io.study_files import STUDY_FORMAT
 from fenics_fiber.scene import run_identity
@@ -116,7 +116,7 @@ def run_studies(studies: list[StudySpec], comm=MPI.COMM_WORLD, progress=print,
     if rank == 0:
         for st in studies:
             st.out.mkdir(parents=True, exist_ok=True)
-    comm.Barrier()
+    wait_for_all(comm)
     t0 = time.perf_counter()
     named = {f"{i}/seed_{seed}": (i, seed) for i, st in enumerate(studies)
              for seed in st.scene["study"]["seeds"]}
@@ -176,7 +176,7 @@ def _pooled(studies: list[StudySpec], named: dict, comm, progress, label, tally)
             run_dir.mkdir(parents=True, exist_ok=True)
         nets.append(Network(Scene(scene, st.scene_file, st.overrides), run_dir, say))
         keys.append((i, seed))
-    comm.Barrier()                      # every run directory exists
+    wait_for_all(comm)                      # every run directory exists
     return mine + [(keys[k][0], {"seed": keys[k][1], **report})
                    for k, report in run_networks(nets, comm, tally)]
 

@@ -136,6 +136,15 @@ def run_tasks(comm, tasks: Sequence[Task], work: Callable[[Task], object],
 POLL_S = 0.05          # how often a rank with no ready task looks again [s]
 
 
+def wait_for_all(comm):
+    """A barrier that sleeps while it waits, looking every POLL_S: MPI's own barrier (and
+    every blocking collective) spins a core while it waits, so a rank done early would keep
+    its core from the others on a shared machine; Python's signal handlers run meanwhile."""
+    request = comm.Ibarrier()
+    while not request.Test():
+        time.sleep(POLL_S)
+
+
 def run_when_ready(comm, order: Sequence[Task], ready: Callable[[Task], bool],
                    work: Callable[[Task], object],
                    on_done: Callable[[str], None] | None = None) -> list:
@@ -173,6 +182,7 @@ def run_when_ready(comm, order: Sequence[Task], ready: Callable[[Task], bool],
                 left = (time.perf_counter() - t0) * (total - cost_done) / max(cost_done, 1e-9)
                 on_done(f"{done}/{n} tasks done, about {left:.0f} s left")
     finally:
+        wait_for_all(comm)              # the window's release waits for every rank: asleep
         shared.free()
     return mine
 

@@ -86,3 +86,36 @@ def test_a_rank_takes_the_first_ready_task_and_waits_while_none_is():
     ran = run_when_ready(MPI.COMM_SELF, order, ready, lambda t: done.append(t.name) or t.name)
     assert [t.name for t, _ in ran] == done == ["a", "b", "c"]
     assert len(polls) == 4
+
+
+WAIT_SCRIPT = """
+import sys, time
+from mpi4py import MPI
+from fenics_fiber.experiment.tasks import wait_for_all
+comm = MPI.COMM_WORLD
+if comm.rank == 1:
+    time.sleep(2.0)                    # the late rank
+cpu = time.process_time()
+wait_for_all(comm)
+if comm.rank == 0:
+    print(time.process_time() - cpu)   # what the early rank spent waiting
+"""
+
+
+@pytest.mark.mpi
+def test_a_rank_waiting_for_the_others_sleeps(tmp_path):
+    """The early rank waits 2 s for the late one; spinning (MPI's own barrier) would cost it
+    ~2 s of CPU, asleep it costs almost none."""
+    import os
+    import shutil
+    import subprocess
+    import sys
+    from conftest import ENV_BEFORE_MPI
+    script = tmp_path / "wait.py"
+    script.write_text(WAIT_SCRIPT)
+    p = subprocess.run([shutil.which("mpirun"), "--oversubscribe", "-n", "2"]
+                       + (["--allow-run-as-root"] if os.geteuid() == 0 else [])
+                       + [sys.executable, str(script)], capture_output=True, text=True,
+                       env=ENV_BEFORE_MPI, timeout=120)
+    assert p.returncode == 0, p.stderr[-2000:]
+    assert float(p.stdout.split()[-1]) < 0.5
