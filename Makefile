@@ -9,7 +9,8 @@ MPIRUN := mpirun $(if $(filter 0,$(shell id -u)),--allow-run-as-root,) -n 2
 setup:
 	@tools/setup.sh
 
-# everything on the host (and the docs build), all but the slow tests in the other release
+# everything on the host (and the docs build), all but the slow tests in the other release;
+# seven parts side by side (tools/run-tests.sh)
 test: setup
 	@tools/run-tests.sh
 
