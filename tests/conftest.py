@@ -63,6 +63,15 @@ def cli_in_process(*args, cwd=ROOT):
     return subprocess.CompletedProcess(args, code, out.getvalue(), err.getvalue())
 
 
+def mpirun(ranks: int) -> list[str]:
+    """The launcher of a test's MPI run: `mpirun --oversubscribe -n RANKS` (as root too when
+    this runs as root). Its children want the environment from before this process became an
+    MPI singleton: ENV_BEFORE_MPI."""
+    import shutil
+    return [shutil.which("mpirun") or "mpirun", "--oversubscribe", "-n", str(ranks)] + \
+        (["--allow-run-as-root"] if os.geteuid() == 0 else [])
+
+
 def run_cli(scene_name: str, out, sets) -> dict:
     """`fenics-fiber run scenes/<scene_name>.toml --set S ... --out out` in this process
     (cli_in_process: the command's own code, without a new interpreter's ~2 s of imports),

@@ -2,14 +2,13 @@
 results, read back verified; a study serial and on two MPI ranks."""
 import dataclasses
 import json
-import os
 import shutil
 import subprocess
 import sys
 
 import numpy as np
 import pytest
-from conftest import ENV_BEFORE_MPI, ROOT, SCENES, run_cli
+from conftest import ENV_BEFORE_MPI, ROOT, SCENES, run_cli, mpirun
 
 import fenics_fiber as ff
 from fenics_fiber.io.files import DamagedFile
@@ -119,11 +118,9 @@ def test_a_study_from_python_serial_and_on_two_ranks(tmp_path):
     assert ff.open_study(tmp_path / "serial").document == st.document
     script = tmp_path / "study.py"
     script.write_text(STUDY_SCRIPT.format())
-    mpirun = [shutil.which("mpirun"), "-n", "2"] + (["--allow-run-as-root"]
-                                                     if os.geteuid() == 0 else [])
-    p = subprocess.run(mpirun + [sys.executable, str(script), str(SCENES / "paper.toml"),
-                                 json.dumps(changes), str(tmp_path / "mpi"),
-                                 str(tmp_path / "rank")],
+    p = subprocess.run(mpirun(2) + [sys.executable, str(script), str(SCENES / "paper.toml"),
+                                    json.dumps(changes), str(tmp_path / "mpi"),
+                                    str(tmp_path / "rank")],
                        capture_output=True, text=True, cwd=ROOT, env=ENV_BEFORE_MPI,
                        timeout=600)
     assert p.returncode == 0, p.stderr[-2000:]

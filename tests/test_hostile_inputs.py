@@ -2,12 +2,11 @@
 and nothing written that a later run would read as valid."""
 import json
 import os
-import shutil
 import subprocess
 import sys
 
 import pytest
-from conftest import ENV_BEFORE_MPI, ROOT, SCENES, cli_in_process
+from conftest import ENV_BEFORE_MPI, ROOT, SCENES, cli_in_process, mpirun
 
 from fenics_fiber.io.files import write_json
 
@@ -368,8 +367,7 @@ def test_a_bad_network_file_in_a_real_process(tmp_path):
 
 @pytest.mark.mpi
 def test_a_beam_on_several_mpi_ranks_is_one_line_not_a_traceback(tmp_path):
-    p = subprocess.run([shutil.which("mpirun"), "--allow-run-as-root", "--oversubscribe", "-n",
-                        "2", sys.executable, "-m", "fenics_fiber.cli", "run",
+    p = subprocess.run([*mpirun(2), sys.executable, "-m", "fenics_fiber.cli", "run",
                         str(SCENES / "cantilever.toml"), "--out", str(tmp_path / "o")],
                        capture_output=True, text=True, cwd=ROOT, env=ENV_BEFORE_MPI,
                        timeout=300)

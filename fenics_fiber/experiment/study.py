@@ -176,7 +176,7 @@ def _pooled(studies: list[StudySpec], named: dict, comm, progress, label, tally)
             run_dir.mkdir(parents=True, exist_ok=True)
         nets.append(Network(Scene(scene, st.scene_file, st.overrides), run_dir, say))
         keys.append((i, seed))
-    wait_for_all(comm)                      # every run directory exists
+    wait_for_all(comm)                  # every run directory exists
     return mine + [(keys[k][0], {"seed": keys[k][1], **report})
                    for k, report in run_networks(nets, comm, tally)]
 

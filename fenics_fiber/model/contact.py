@@ -36,9 +36,7 @@ def p2_basis(xi: np.ndarray) -> np.ndarray:
 
 def curve_point(nodes: np.ndarray, xi: np.ndarray) -> np.ndarray:
     """(k, 2) positions on the quadratic curves `nodes` (k, 3, 2) at xi (k,)."""
-    N = p2_basis(xi)
-    return N[:, 0, None] * nodes[:, 0] + N[:, 1, None] * nodes[:, 1] \
-        + N[:, 2, None] * nodes[:, 2]
+    return np.column_stack(_Curves.of(nodes).point(xi))
 
 
 def _unit(x: np.ndarray) -> np.ndarray:
@@ -48,23 +46,26 @@ def _unit(x: np.ndarray) -> np.ndarray:
 
 
 class _Curves:
-    """Quadratic curves (k, 3, 2) as the coordinate columns of their nodes: the closest-point
-    iteration works on (k,) arrays, one per coordinate, to keep its numpy calls few."""
+    """Quadratic curves as the coordinate columns of their nodes (6, k): x0, y0, x1, y1, xm,
+    ym. The closest-point iteration works on (k,) arrays, one per coordinate, to keep its
+    numpy calls few."""
 
-    def __init__(self, nodes: np.ndarray):
-        (self.x0, self.y0), (self.x1, self.y1), (self.xm, self.ym) = \
-            (nodes[:, i].T for i in range(3))
+    def __init__(self, columns: np.ndarray):
+        self.columns = columns
+        self.x0, self.y0, self.x1, self.y1, self.xm, self.ym = columns
+
+    @classmethod
+    def of(cls, nodes: np.ndarray) -> "_Curves":
+        """The curves of nodes (k, 3, 2): vertex 0, vertex 1, midpoint."""
+        return cls(nodes.reshape(len(nodes), 6).T)
 
     def take(self, rows: np.ndarray) -> "_Curves":
         """The curves `rows` (an index or mask array) of these."""
-        new = object.__new__(_Curves)
-        for k, v in vars(self).items():
-            setattr(new, k, v[rows])
-        return new
+        return _Curves(self.columns[:, rows])
 
     def point(self, xi: np.ndarray):
         """Position (x, y) at xi (k,)."""
-        n0, n1, nm = (1 - xi) * (1 - 2 * xi), xi * (2 * xi - 1), 4 * xi * (1 - xi)
+        n0, n1, nm = p2_basis(xi).T
         return (n0 * self.x0 + n1 * self.x1 + nm * self.xm,
                 n0 * self.y0 + n1 * self.y1 + nm * self.ym)
 
@@ -140,7 +141,7 @@ def closest_points(na: np.ndarray, nb: np.ndarray, sa: np.ndarray, sb: np.ndarra
     1/2 |x_b - x_a|^2 from (sa, sb). A pair that an iteration leaves unchanged has converged
     (the next would leave it so too) and iterates no more."""
     sa, sb = sa.astype(float).copy(), sb.astype(float).copy()
-    a, b = _Curves(na), _Curves(nb)
+    a, b = _Curves.of(na), _Curves.of(nb)
     f = _distance2(a, b, sa, sb)
     active = np.arange(len(sa))
     for _ in range(NEWTON_ITERATIONS):

@@ -9,7 +9,7 @@ import sys
 import time
 
 import pytest
-from conftest import ENV_BEFORE_MPI, ROOT, SCENES
+from conftest import ENV_BEFORE_MPI, ROOT, SCENES, mpirun
 
 pytestmark = [pytest.mark.mpi, pytest.mark.faults, pytest.mark.network]
 
@@ -22,8 +22,7 @@ def command(out, ranks=1, *sets):
     cmd = [sys.executable, "-m", "fenics_fiber.cli", "run", str(SCENES / "paper.toml"),
            *sum((["--set", s] for s in SETS + list(sets)), []), "--out", str(out)]
     if ranks > 1:
-        cmd = [shutil.which("mpirun"), "--oversubscribe", "-n", str(ranks)] + \
-            (["--allow-run-as-root"] if os.geteuid() == 0 else []) + cmd
+        cmd = mpirun(ranks) + cmd
     return cmd
 
 

@@ -10,7 +10,7 @@ import time
 
 import numpy as np
 import pytest
-from conftest import ENV_BEFORE_MPI, ROOT, SCENES
+from conftest import ENV_BEFORE_MPI, ROOT, SCENES, mpirun
 
 pytestmark = [pytest.mark.faults, pytest.mark.network]
 
@@ -144,11 +144,10 @@ def test_several_kills_of_a_run_then_the_uninterrupted_report(tmp_path, fine_ref
 
 
 def study_args(out):
-    mpirun = ["mpirun", "-n", "2"] + (["--allow-run-as-root"] if os.geteuid() == 0 else [])
-    return mpirun + [sys.executable, "-m", "fenics_fiber.cli", "study",
-                     str(SCENES / "paper.toml"), "--set", "study.seeds=[1, 2]",
-                     *sum((["--set", s] for s in SETS + ["load.record_every=0.01"]), []),
-                     "--out", str(out)]
+    return mpirun(2) + [sys.executable, "-m", "fenics_fiber.cli", "study",
+                        str(SCENES / "paper.toml"), "--set", "study.seeds=[1, 2]",
+                        *sum((["--set", s] for s in SETS + ["load.record_every=0.01"]), []),
+                        "--out", str(out)]
 
 
 def study_numbers(out):

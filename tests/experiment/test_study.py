@@ -8,7 +8,7 @@ import sys
 
 import numpy as np
 import pytest
-from conftest import ENV_BEFORE_MPI, ROOT, SCENES
+from conftest import ENV_BEFORE_MPI, ROOT, SCENES, mpirun
 
 pytestmark = pytest.mark.network
 
@@ -22,8 +22,7 @@ def study(out, *extra, mpi=0):
     for o in SMALL + list(extra):
         args += ["--set", o]
     if mpi:
-        args = [shutil.which("mpirun"), "--allow-run-as-root", "--oversubscribe", "-n", str(mpi)] \
-            + args
+        args = mpirun(mpi) + args
     # this process is an MPI singleton: the OMPI_/PMIX_ variables it added would confuse a
     # child mpirun, so children get the environment from before MPI started
     return subprocess.run(args, capture_output=True, text=True, cwd=ROOT, timeout=900,

@@ -6,7 +6,7 @@ import subprocess
 import sys
 
 import pytest
-from conftest import ENV_BEFORE_MPI, ROOT, SCENES
+from conftest import ENV_BEFORE_MPI, ROOT, SCENES, mpirun
 from test_study import numbers
 
 import fenics_fiber as ff
@@ -25,8 +25,7 @@ def sweep(out, *vary, mpi=0):
             "--out", str(out), *sum((["--vary", v] for v in vary), []),
             *sum((["--set", s] for s in FIXED), [])]
     if mpi:
-        args = [shutil.which("mpirun"), "--allow-run-as-root", "--oversubscribe", "-n",
-                str(mpi)] + args
+        args = mpirun(mpi) + args
     return subprocess.run(args, capture_output=True, text=True, cwd=ROOT, timeout=900,
                           env=ENV_BEFORE_MPI)
 

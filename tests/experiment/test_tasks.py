@@ -1,6 +1,11 @@
-"""The scheduling policy on its own (no MPI, no dolfinx): longest first, and greedy list
-scheduling's makespan against hand-computed schedules."""
+"""The scheduling policy on its own (no dolfinx): longest first, greedy list scheduling's
+makespan against hand-computed schedules, the readiness policy on one rank, and a rank that
+waits for another asleep (two MPI ranks)."""
+import subprocess
+import sys
+
 import pytest
+from conftest import ENV_BEFORE_MPI, mpirun
 
 from fenics_fiber.experiment.tasks import (
     Task,
@@ -106,16 +111,9 @@ if comm.rank == 0:
 def test_a_rank_waiting_for_the_others_sleeps(tmp_path):
     """The early rank waits 2 s for the late one; spinning (MPI's own barrier) would cost it
     ~2 s of CPU, asleep it costs almost none."""
-    import os
-    import shutil
-    import subprocess
-    import sys
-    from conftest import ENV_BEFORE_MPI
     script = tmp_path / "wait.py"
     script.write_text(WAIT_SCRIPT)
-    p = subprocess.run([shutil.which("mpirun"), "--oversubscribe", "-n", "2"]
-                       + (["--allow-run-as-root"] if os.geteuid() == 0 else [])
-                       + [sys.executable, str(script)], capture_output=True, text=True,
-                       env=ENV_BEFORE_MPI, timeout=120)
+    p = subprocess.run(mpirun(2) + [sys.executable, str(script)], capture_output=True,
+                       text=True, env=ENV_BEFORE_MPI, timeout=120)
     assert p.returncode == 0, p.stderr[-2000:]
     assert float(p.stdout.split()[-1]) < 0.5

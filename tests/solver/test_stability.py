@@ -1,7 +1,6 @@
 """TangentFactor against exact answers: the spectrum of a shifted 1D Laplacian chain (free dofs)
 with Dirichlet rows in between; one factorisation per certificate; the same answers on 2 ranks."""
 import json
-import os
 import signal
 import subprocess
 import sys
@@ -10,7 +9,7 @@ import numpy as np
 import pytest
 import scipy.sparse
 import scipy.sparse.linalg
-from conftest import ENV_BEFORE_MPI, ROOT
+from conftest import ENV_BEFORE_MPI, ROOT, mpirun
 from mpi4py import MPI
 from petsc4py import PETSc
 
@@ -119,8 +118,7 @@ if MPI.COMM_WORLD.rank == 0:
 def test_the_same_certificate_on_two_ranks(tmp_path):
     script = tmp_path / "two_ranks.py"
     script.write_text(MPI_SCRIPT.format(tests=str(ROOT / "tests")))
-    mpirun = ["mpirun", "-n", "2"] + (["--allow-run-as-root"] if os.geteuid() == 0 else [])
-    p = subprocess.run(mpirun + [sys.executable, str(script)], capture_output=True, text=True,
+    p = subprocess.run(mpirun(2) + [sys.executable, str(script)], capture_output=True, text=True,
                        cwd=ROOT, env=dict(ENV_BEFORE_MPI))
     assert p.returncode == 0, p.stderr[-2000:]
     for case, negative in zip(json.loads(p.stdout.strip().splitlines()[-1]), (0, 2)):
