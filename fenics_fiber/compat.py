@@ -136,9 +136,11 @@ def interpolation_points(V):
     return pts() if callable(pts) else pts
 
 
-def interpolate_expression(target, expr):
-    """Interpolate a UFL expression into the Function `target`."""
-    target.interpolate(dolfinx.fem.Expression(expr, interpolation_points(target.function_space)))
+def interpolation_expression(expr, V):
+    """A compiled dolfinx Expression of the UFL `expr` at V's interpolation points: made
+    once, then `target.interpolate(it)` at each use (a compile is a JIT-cache lookup, ~0.05 s
+    where the cache holds many entries)."""
+    return dolfinx.fem.Expression(expr, interpolation_points(V))
 
 
 def original_vertex_index(mesh) -> np.ndarray:

@@ -39,8 +39,9 @@ class BeamXDMF:
         V0 = compat.function_space(mesh, "DG", 0)
         self.N = dolfinx.fem.Function(V0, name="axial_force")
         w = forms.w
-        self._u_expr = ufl.as_vector([w[0], w[1]])
-        self._theta_expr = w[2]
+        self._u_expr = compat.interpolation_expression(ufl.as_vector([w[0], w[1]]),
+                                                       self.u.function_space)
+        self._theta_expr = compat.interpolation_expression(w[2], self.theta.function_space)
         v0 = ufl.TestFunction(V0)
         self._N_form = compat.form(forms.axial_force * v0 * forms.dx)
         self._length = dolfinx.fem.petsc.assemble_vector(compat.form(v0 * forms.dx)).array.copy()
@@ -57,8 +58,8 @@ class BeamXDMF:
             raise _write_error(self.path, err) from None
 
     def _write(self, t: float):
-        compat.interpolate_expression(self.u, self._u_expr)
-        compat.interpolate_expression(self.theta, self._theta_expr)
+        self.u.interpolate(self._u_expr)
+        self.theta.interpolate(self._theta_expr)
         integral = dolfinx.fem.petsc.assemble_vector(self._N_form)
         self.N.x.array[:len(self._length)] = integral.array / self._length
         integral.destroy()

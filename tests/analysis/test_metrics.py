@@ -23,7 +23,8 @@ def test_excess_length_of_a_sinusoidally_buckled_fiber():
                        {"degree": 2, "quadrature_degree": 2, "kinematics": "nonlinear"})
     A = 0.05
     x = ufl.SpatialCoordinate(mesh)
-    compat.interpolate_expression(forms.w, ufl.as_vector([0.0, A * ufl.sin(np.pi * x[0]), 0.0]))
+    forms.w.interpolate(compat.interpolation_expression(
+        ufl.as_vector([0.0, A * ufl.sin(np.pi * x[0]), 0.0]), forms.w.function_space))
     contour = dolfinx.fem.assemble_scalar(compat.form(beam.contour_density(forms.w, mesh)
                                                       * forms.dx))
     exact = quad(lambda s: np.sqrt(1 + (A * np.pi * np.cos(np.pi * s)) ** 2) - 1, 0, 1,
