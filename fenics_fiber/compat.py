@@ -32,12 +32,36 @@ def jit_cache_dir() -> Path:
 def _uninterrupted(compile_):
     """dolfinx's JIT entry point with Ctrl-C, SIGTERM and alarms held while it compiles (a
     fraction of a second): an interrupt raised inside FFCx would leave the cache entry
-    unfinished for the rest of this process (fenics_fiber.jit_cache)."""
+    unfinished for the rest of this process (fenics_fiber.jit_cache).
+
+    A form or element compiled once in this process is reused by its UFL signature (FFCx's
+    own cache key): FFCx's lookup in its disk cache lists the whole cache directory
+    (~0.05 s per lookup where the cache holds ~45,000 files), and a process that runs many
+    scenes (a study, the tests) asks for the same few forms again and again."""
+    compiled = {}
+
     @functools.wraps(compile_)
-    def compile_held(*args, **kwargs):
+    def compile_held(comm, ufl_object, *args, **kwargs):
+        key = _signature(ufl_object)
+        if key is not None:
+            key = (key, repr(args), repr(sorted(kwargs.items())))
+            if key in compiled:
+                return compiled[key]
         with signals.held():
-            return compile_(*args, **kwargs)
+            result = compile_(comm, ufl_object, *args, **kwargs)
+        if key is not None:
+            compiled[key] = result
+        return result
     return compile_held
+
+
+def _signature(ufl_object) -> str | None:
+    """The UFL signature of a form or (0.5) element; None for what is not remembered."""
+    if isinstance(ufl_object, ufl.Form):
+        return "form " + ufl_object.signature()
+    if LEGACY and isinstance(ufl_object, ufl.FiniteElementBase):
+        return "element " + repr(ufl_object)
+    return None
 
 
 # before any compile of this process: its lock on the JIT cache, stale entries removed; then
