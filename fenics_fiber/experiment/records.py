@@ -6,7 +6,7 @@ have stay None and are left out of the JSON.
 """
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field, fields
 
 from fenics_fiber.solver.records import Stats
 
@@ -36,9 +36,11 @@ class BranchRecord:
 
     def to_dict(self) -> dict:
         """The JSON record: every field that is set, plus the path's eigenvalue summary and
-        the events (from the solver counts)."""
-        d = {k: v for k, v in asdict(self).items()
-             if v is not None or k in ("level", "error", "start_hash")}
+        the events (from the solver counts). Its values are this record's own (not copies:
+        a record is written at every mark, and a deep copy of all states so far at each
+        made the writes quadratic in the states)."""
+        d = {f.name: getattr(self, f.name) for f in fields(self)}
+        d = {k: v for k, v in d.items() if v is not None or k in ("level", "error", "start_hash")}
         d["events"] = self.solver.get("events", [])
         d["path"] = path_summary(self.states)
         return d
