@@ -6,6 +6,7 @@ dolfinx version.
 from __future__ import annotations
 
 import functools
+import os
 from pathlib import Path
 
 import dolfinx
@@ -24,9 +25,22 @@ LEGACY = VERSION < (0, 7)  # 0.5.x API
 
 
 def jit_cache_dir() -> Path:
-    """Where FFCx keeps compiled forms and elements (XDG_CACHE_HOME/fenics by default)."""
+    """Where FFCx keeps this package's compiled forms and elements (_own_jit_cache)."""
     options = dolfinx.jit.get_parameters() if LEGACY else dolfinx.jit.get_options()
     return Path(options["cache_dir"])
+
+
+def _own_jit_cache():
+    """Make <XDG_CACHE_HOME or ~/.cache>/fenics_fiber/jit dolfinx's default JIT cache in this
+    process. dolfinx's own default (.../fenics) is shared by every FEniCSx program and grows
+    with all of them, and FFCx lists the whole directory at each lookup (several listings per
+    form: ~45 ms per form with 45,000 files there, against the ~0.6 s a whole small run
+    spends on its own numbers); this package's forms alone are a few hundred modules. A
+    cache_dir in dolfinx's JSON option files still takes priority."""
+    defaults = (dolfinx.jit.DOLFINX_DEFAULT_JIT_PARAMETERS if LEGACY
+                else dolfinx.jit.DOLFINX_DEFAULT_JIT_OPTIONS)
+    base = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
+    defaults["cache_dir"] = (base / "fenics_fiber" / "jit", defaults["cache_dir"][1])
 
 
 def _uninterrupted(compile_):
@@ -64,9 +78,10 @@ def _signature(ufl_object) -> str | None:
     return None
 
 
-# before any compile of this process: its lock on the JIT cache, stale entries removed; then
-# every compile (forms, expressions, elements: each release calls dolfinx.jit.ffcx_jit
-# through the module) held against interrupts
+# before any compile of this process: the package's own JIT cache, this process's lock on it,
+# stale entries removed; then every compile (forms, expressions, elements: each release calls
+# dolfinx.jit.ffcx_jit through the module) held against interrupts
+_own_jit_cache()
 jit_cache.hold(jit_cache_dir())
 dolfinx.jit.ffcx_jit = _uninterrupted(dolfinx.jit.ffcx_jit)
 

@@ -85,17 +85,17 @@ def test_a_compile_killed_midway_then_the_same_compile(tmp_path):
     proc = python(COMPILE, cache, value, start_new_session=True)
     t0 = time.monotonic()
     while proc.poll() is None and time.monotonic() - t0 < 120 and \
-            not jit_cache.unfinished(cache / "fenics"):
+            not jit_cache.unfinished(cache / "fenics_fiber" / "jit"):
         time.sleep(0.002)
     os.killpg(proc.pid, signal.SIGKILL)
     proc.wait()
-    left = jit_cache.unfinished(cache / "fenics")
+    left = jit_cache.unfinished(cache / "fenics_fiber" / "jit")
     assert left, "the compile ended before it could be interrupted"
     again = python(COMPILE, cache, value)
     out, err = again.communicate(timeout=300)
     assert again.returncode == 0, err[-2000:]
     assert "fenics-fiber: removed 1 unfinished JIT compile" in err
-    assert not jit_cache.unfinished(cache / "fenics")
+    assert not jit_cache.unfinished(cache / "fenics_fiber" / "jit")
 
 
 def test_an_interrupt_during_a_compile_waits_for_its_end(tmp_path):
@@ -106,4 +106,4 @@ def test_an_interrupt_during_a_compile_waits_for_its_end(tmp_path):
     out, err = p.communicate(timeout=300)
     assert p.returncode == 0, err[-2000:]
     assert out.splitlines() == ["interrupted", "compiled again"]
-    assert not jit_cache.unfinished(cache / "fenics")
+    assert not jit_cache.unfinished(cache / "fenics_fiber" / "jit")
