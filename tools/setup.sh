@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Idempotent setup: Debian's FEniCSx stack, then .venv (system site packages) with the package
-# installed editable under a constraints file pinning numpy to the system's version.
+# installed editable under a constraints file (numpy pinned to the system's version, markdown-it-py
+# to what the system's myst-parser needs); rerun when pyproject.toml or this file changes.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 DEBS="python3-dolfinx python3-gmsh python3-meshio python3-petsc4py python3-slepc4py python3-mpi4py python3-scipy
@@ -15,9 +16,12 @@ if [ -n "$missing" ]; then
 fi
 [ -x .venv/bin/python ] || /usr/bin/python3 -m venv --system-site-packages .venv
 stamp=.venv/.fenics_fiber-setup
-want=$(sha1sum pyproject.toml | cut -d' ' -f1)
+want=$(cat pyproject.toml tools/setup.sh | sha1sum | cut -d' ' -f1)
 if [ ! -f "$stamp" ] || [ "$(cat "$stamp")" != "$want" ]; then
     /usr/bin/python3 -c "import numpy; print('numpy==' + numpy.__version__)" > .venv/constraints.txt
+    # Debian's myst-parser (the docs) needs markdown-it-py < 3; rich (via pyvista) would
+    # otherwise put a 4.x into the venv, in front of the system's
+    echo "markdown-it-py<3" >> .venv/constraints.txt
     .venv/bin/python -m pip install -q --disable-pip-version-check -c .venv/constraints.txt -e ".[dev]"
     echo "$want" > "$stamp"
 fi
