@@ -5,15 +5,18 @@
 # all of them: make test-all). The root's first part streams; every other part's log follows
 # when all are done. Fails if any part fails or collects no test.
 #
-# The parts run side by side at one priority, each a third or less of the longest, so the two
-# cores stay busy to the end: the host's slow tests in two (the longest files, fuzzing and
-# the mechanisms, apart from the rest), its other tests in two (tests/experiment apart), the
-# documentation build, and the root's tests in two (tests/experiment apart).
+# The parts run side by side at one priority, none much longer than the others (their CPU
+# time alone, here: 230-260 s, 150-210 s, 30 s for the docs), so the two cores stay busy to
+# the end: the host's slow tests in four (the valid-scene fuzzing; the fuzz regressions and
+# the mechanisms; the hard cases and the faults; the rest), its other tests in two
+# (tests/experiment apart), the documentation build, and the root's tests in two
+# (tests/experiment apart).
 set -uo pipefail
 cd "$(dirname "$0")/.."
 suite=$(tools/other-debian-suite.sh) || exit 1
 root=${OTHER_ROOT:-/var/cache/fenics_fiber/debian-$suite}
-apart='test_fuzz or test_regressions or test_mechanisms'
+fuzzing='test_fuzz' mechanisms='test_regressions or test_mechanisms'
+hard='test_hard_cases or test_faults'
 
 names=() pids=() logs=()
 start() {  # start NAME COMMAND...: a part in the background, its output to its own log
@@ -40,8 +43,11 @@ host="host (Debian $(cat /etc/debian_version))"
 host_v=$(.venv/bin/python -c "import dolfinx; print(dolfinx.__version__)")
 echo "run-tests: $host suite on dolfinx $host_v runs alongside the root's"
 pytest=(.venv/bin/python -m pytest -q)
-start "$host, slow tests ($apart)" "${pytest[@]}" -m slow -k "$apart" "$@"
-start "$host, the other slow tests" "${pytest[@]}" -m slow -k "not ($apart)" "$@"
+start "$host, slow tests ($fuzzing)" "${pytest[@]}" -m slow -k "$fuzzing" "$@"
+start "$host, slow tests ($mechanisms)" "${pytest[@]}" -m slow -k "$mechanisms" "$@"
+start "$host, slow tests ($hard)" "${pytest[@]}" -m slow -k "$hard" "$@"
+start "$host, the other slow tests" "${pytest[@]}" -m slow \
+    -k "not ($fuzzing or $mechanisms or $hard)" "$@"
 start "$host, tests/experiment" "${pytest[@]}" -m "not slow" -k experiment "$@"
 start "$host, the other tests" "${pytest[@]}" -m "not slow" -k "not experiment" "$@"
 start "the documentation build" tools/build-docs.sh

@@ -105,9 +105,10 @@ class BranchStore:
 
     # -- records -----------------------------------------------------------------------
     def write(self, record: dict):
-        """Write a branch record (with this run's identity)."""
+        """Write a branch record (with this run's identity), compact: it is rewritten at
+        every mark."""
         write_json(self.out / "branches" / f"{record['name']}.json",
-                   {"format": BRANCH_FORMAT, "identity": self.identity, **record})
+                   {"format": BRANCH_FORMAT, "identity": self.identity, **record}, compact=True)
 
     def resume(self, name: str, marks: list, start_hash: str | None = None) -> Resume | None:
         """How much of branch `name` (with these marks, from the state of this content hash)

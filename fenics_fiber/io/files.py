@@ -67,13 +67,16 @@ def _replace(tmp: Path, path: Path, write) -> None:
         tmp.unlink(missing_ok=True)
 
 
-def write_json(path: Path, data: dict) -> dict:
-    """Write data (a dict) with its checksum, atomically; returns what was written."""
+def write_json(path: Path, data: dict, compact: bool = False) -> dict:
+    """Write data (a dict) with its checksum, atomically; returns what was written.
+    compact: on one line (json's C encoder, ~3.5x faster than the indented text, which
+    Python's own encoder writes), for a record rewritten often; the same document."""
     path = Path(path)
     doc = clean(data)
     doc["checksum"] = _digest(doc)
+    layout = {"separators": (",", ":")} if compact else {"indent": 1}
     _replace(_temporary(path), path,
-             lambda tmp: tmp.write_text(json.dumps(doc, indent=1, allow_nan=False)))
+             lambda tmp: tmp.write_text(json.dumps(doc, allow_nan=False, **layout)))
     return doc
 
 

@@ -207,7 +207,9 @@ def test_damaged_branch_record(tmp_path, reference, how):
     if how == "truncate":
         path.write_bytes(path.read_bytes()[:5000])
     elif how == "edit":
-        path.write_text(path.read_text().replace('"energy": 0', '"energy": 1', 1))
+        doc = json.loads(path.read_text())       # one number changed, its checksum kept
+        doc["states"][1]["energy"] += 1.0
+        path.write_text(json.dumps(doc))
     else:
         path.unlink()
     p = run(out)
