@@ -20,11 +20,11 @@ CASES = {
 
 
 def measure(case, elements, quadrature):
-    from fenics_fiber import scene
+    from fenics_fiber import load_scene
     from fenics_fiber.experiment import single_beam
     from fenics_fiber.verification import elastica
     overrides, ref_name, ref_args = CASES[case]
-    s = scene.load(ROOT / "scenes" / f"{case.split('_')[0]}.toml", overrides + [
+    s = load_scene(ROOT / "scenes" / f"{case.split('_')[0]}.toml", overrides + [
         f"geometry.elements={elements}", f"model.quadrature_degree={quadrature}",
         "output.xdmf=false"])
     single_beam.run(s, Path("."))                        # warm the JIT cache

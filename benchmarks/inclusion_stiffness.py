@@ -17,9 +17,9 @@ ROOT = Path(__file__).resolve().parent.parent
 
 
 def contract(sets, out):
-    from fenics_fiber import scene
+    from fenics_fiber import load_scene
     from fenics_fiber.experiment import network_program as network_run
-    s = scene.load(ROOT / "scenes" / "paper.toml", sets)
+    s = load_scene(ROOT / "scenes" / "paper.toml", sets)
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
     r = network_run.run(s, out, progress=lambda *a: None)

@@ -9,7 +9,7 @@ import json
 import time
 from pathlib import Path
 
-from fenics_fiber import scene
+from fenics_fiber import load_scene
 from fenics_fiber.network.cut import scene_network
 from fenics_fiber.network.graph import NetworkError
 from fenics_fiber.network.statistics import statistics
@@ -42,7 +42,7 @@ def measure(scene_file: str, overrides: list, seeds: list) -> list:
     """Rows (with the seed and the generation time) of each seed's cut network."""
     rows = []
     for seed in seeds:
-        s = scene.load(ROOT / "scenes" / scene_file, overrides + [f"network.seed={seed}"])
+        s = load_scene(ROOT / "scenes" / scene_file, overrides + [f"network.seed={seed}"])
         t0 = time.perf_counter()
         try:
             net = scene_network(s)

@@ -15,16 +15,16 @@ ROOT = Path(__file__).resolve().parent.parent
 
 
 def one(size: float) -> dict:
-    from fenics_fiber import network, scene
+    from fenics_fiber import load_scene, network
     from fenics_fiber.network.mesh import mesh_network
-    s = scene.load(ROOT / "scenes" / "paper.toml", [f"network.domain_size={size}"])
-    p = s["network"]
+    s = load_scene(ROOT / "scenes" / "paper.toml", [f"network.domain_size={size}"])
+    p = s.network
     t0 = time.perf_counter()
-    net = network.cut_inclusion(network.generate(p), s["inclusion"]["diameter"],
-                                p["min_segment"])
+    net = network.cut_inclusion(network.generate(p), s.inclusion.diameter,
+                                p.min_segment)
     t_gen = time.perf_counter() - t0
     t0 = time.perf_counter()
-    meshes = mesh_network(net, p["elements_per_segment"])
+    meshes = mesh_network(net, p.elements_per_segment)
     t_mesh = time.perf_counter() - t0
     st = network.statistics(net)
     return {"domain_size": size, "n_nodes": st["n_nodes"], "n_segments": st["n_segments"],

@@ -32,9 +32,9 @@ def write_tangent(size: float, path: Path):
     """Rank 0: the paper scene's tangent at the reference to `path`."""
     import dolfinx.fem.petsc
 
-    from fenics_fiber import scene
+    from fenics_fiber import load_scene
     from fenics_fiber.model.network import NetworkModel
-    s = scene.load(ROOT / "scenes/paper.toml",
+    s = load_scene(ROOT / "scenes/paper.toml",
                    ["output.xdmf=false", f"network.domain_size={size}"])
     model = NetworkModel(s, comm=MPI.COMM_SELF)
     A = dolfinx.fem.petsc.assemble_matrix(dolfinx.fem.form(model.forms.jacobian),

@@ -65,12 +65,12 @@ def iteration_split(size: float, density: float) -> dict:
     from petsc4py import PETSc
 
     from fenics_fiber import compat
-    from fenics_fiber import scene as scenes
+    from fenics_fiber import load_scene
     from fenics_fiber.experiment.network_program import NetworkProgram
 
     tmp = Path(tempfile.mkdtemp())
     (tmp / "run").mkdir()
-    scene = scenes.load(ROOT / "scenes/paper.toml", [f"network.domain_size={size}",
+    scene = load_scene(ROOT / "scenes/paper.toml", [f"network.domain_size={size}",
                                                      f"network.density={density}",
                                                      "output.xdmf=false"])
     prog = NetworkProgram(scene, tmp / "run", progress=lambda *a: None)

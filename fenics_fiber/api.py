@@ -97,7 +97,7 @@ def _claimed(scene: Scene, out, ranks: int):
     from fenics_fiber.experiment import budget
     out_dir = output_dir(out)
     with holding(out_dir):
-        budget.check(scene.to_dict(), out_dir, parallel=ranks)
+        budget.check(scene, out_dir, parallel=ranks)
         yield
 
 
@@ -140,7 +140,7 @@ def study(scene: Scene | str | Path, out: str | Path, *, comm=None, progress=Non
             _check_study(scene, out_dir, comm, metrics_only)
         _on_rank0(comm, claim)
         quiet()
-        run_study(scene.to_dict(), scene.file, list(scene.overrides), Path(out), comm,
+        run_study(scene, Path(out), comm,
                   progress or (lambda line: None), metrics_only)
     wait_for_all(comm)
     return open_study(out)
@@ -158,7 +158,7 @@ def _check_study(scene: Scene, out_dir: Path, comm, metrics_only: bool, runs: in
     if metrics_only:
         check_study_dir(out_dir, seeds)
     else:
-        budget.check(resolved, out_dir, runs=runs * len(seeds),
+        budget.check(scene, out_dir, runs=runs * len(seeds),
                      parallel=min(comm.size, runs * len(seeds)))
 
 

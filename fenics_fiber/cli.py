@@ -126,30 +126,30 @@ def network_command(scene_path: str, overrides: list[str], out: str, mesh: bool,
                     source: str | None = None) -> int:
     """`fenics-fiber network`: generate (or load, or import --from a .mat/.inp) and cut a
     scene's network; write its geometry, statistics, picture and mesh."""
-    from fenics_fiber import scene as scene_mod
-    resolved = scene_mod.load(scene_path, overrides)
-    if resolved["geometry"]["type"] != "network":
+    scene = api.load_scene(scene_path, overrides)
+    if scene.geometry.type != "network":
         raise SceneError("geometry.type", "the network command needs geometry.type = 'network'",
-                         resolved["geometry"]["type"])
+                         scene.geometry.type)
     from fenics_fiber.network.cut import scene_network
     from fenics_fiber.network.files import save_network
+    from fenics_fiber.typed_scene import as_dict
     out_dir = api.output_dir(out)
     with api.holding(out_dir):
         t0 = time.perf_counter()
         if source:    # the conversion is written as it is; the cut is applied when it is used
             from fenics_fiber.network.importers import import_network
-            save_network(import_network(source, resolved), out_dir / "network.geom.json",
-                         resolved["network"])
-            resolved["network"]["file"] = str(out_dir / "network.geom.json")
-        net = scene_network(resolved, warn=lambda line: print(line, file=sys.stderr))
+            save_network(import_network(source, scene), out_dir / "network.geom.json",
+                         as_dict(scene.network))
+            scene = scene.with_network_file(out_dir / "network.geom.json")
+        net = scene_network(scene, warn=lambda line: print(line, file=sys.stderr))
         timing = {"generate": time.perf_counter() - t0}
         if not source:
-            save_network(net, out_dir / "network.geom.json", resolved["network"])
-        _network_outputs(net, resolved, out_dir, mesh, timing)
+            save_network(net, out_dir / "network.geom.json", as_dict(scene.network))
+        _network_outputs(net, scene, out_dir, mesh, timing)
     return 0
 
 
-def _network_outputs(net, resolved: dict, out_dir: Path, mesh: bool, timing: dict):
+def _network_outputs(net, scene, out_dir: Path, mesh: bool, timing: dict):
     """network.json (statistics), network.png and (if `mesh`) network.msh of a network."""
     from fenics_fiber.io.files import write_json
     from fenics_fiber.network.cut import network_label
@@ -159,13 +159,13 @@ def _network_outputs(net, resolved: dict, out_dir: Path, mesh: bool, timing: dic
     if mesh:
         from fenics_fiber.network.mesh import write_msh
         t0 = time.perf_counter()
-        write_msh(net, out_dir / "network.msh", resolved["network"]["elements_per_segment"])
+        write_msh(net, out_dir / "network.msh", scene.network.elements_per_segment)
         timing["mesh"] = time.perf_counter() - t0
-    label = network_label(resolved)
+    label = network_label(scene)
     network_png(net, out_dir / "network.png", f"{label}: {stats['n_segments']} segments, "
                 f"<z> = {stats['mean_connectivity']:.3f}, {stats['n_attachment_nodes']} "
                 "attachment nodes")
-    write_json(out_dir / "network.json", {"scene": resolved, "versions": {
+    write_json(out_dir / "network.json", {"scene": scene.to_dict(), "versions": {
         "fenics_fiber": __version__}, "timing": timing, **stats})
     print(f"{label}: {stats['n_nodes']} nodes, {stats['n_segments']} segments, mean "
           f"connectivity {stats['mean_connectivity']:.3f}, {stats['n_attachment_nodes']} "

@@ -83,6 +83,28 @@ class Scene:
             data[section][name] = value
         return Scene(schema.resolve(data), self.file, self.overrides + texts)
 
+    def for_seed(self, seed: int) -> Scene:
+        """This scene with network.seed = `seed` and the same provenance (a study's seeds come
+        from study.seeds, not from an override)."""
+        data = self.to_dict()
+        data["network"]["seed"] = int(seed)
+        return Scene(data, self.file, self.overrides)
+
+    def with_network_file(self, path: str | Path) -> Scene:
+        """This scene reading its network from `path` (a network file just written), the
+        same provenance."""
+        data = self.to_dict()
+        data["network"]["file"] = str(path)
+        return Scene(data, self.file, self.overrides)
+
+    def network_file(self, seed: int | None = None) -> str:
+        """The network file with {seed} replaced (default network.seed); "" to generate."""
+        return schema.network_file(self._resolved, seed)
+
+    def identity(self) -> str:
+        """The one definition of "the same run" (scene.run_identity)."""
+        return schema.run_identity(self._resolved)
+
     def to_dict(self) -> dict:
         """The resolved scene (a copy): {section: {key: value}}, dotted sections by name."""
         return copy.deepcopy(self._resolved)
@@ -115,3 +137,18 @@ def _toml_value(value) -> str:
         return json.dumps(value)
     raise schema.SceneError(str(value), "an override value must be a number, boolean, "
                             "string or list")
+
+
+def as_dict(section) -> dict:
+    """A section's keys and values as the resolved scene holds them (tuples as lists), for a
+    JSON document."""
+    def listed(value):
+        return [listed(v) for v in value] if isinstance(value, tuple) else value
+    return {f.name: listed(getattr(section, f.name)) for f in dataclasses.fields(section)}
+
+
+def default_section(name: str, **changes):
+    """Section [name] at the schema's defaults with `changes` applied, unvalidated: for
+    assembling a model from its parts (a Scene is the validated way in)."""
+    values = schema.defaults()[name] | changes
+    return SECTIONS[name](**{k: _frozen(v) for k, v in values.items()})

@@ -31,16 +31,16 @@ def _quiet_logs():
 @pytest.fixture
 def run_scene(tmp_path):
     """run_scene('cantilever', 'load.alpha=10', ...) -> results dict (in-process)."""
-    from fenics_fiber import scene
+    from fenics_fiber import load_scene
     from fenics_fiber.experiment import single_beam
 
     def run(name: str, *overrides: str, xdmf: bool | None = False):
         """xdmf None: the scene's own output setting."""
         output = [] if xdmf is None else [f"output.xdmf={'true' if xdmf else 'false'}"]
-        resolved = scene.load(SCENES / f"{name}.toml", list(overrides) + output)
+        scene = load_scene(SCENES / f"{name}.toml", list(overrides) + output)
         out = tmp_path / name
         out.mkdir(exist_ok=True)
-        result = single_beam.run(resolved, out)
+        result = single_beam.run(scene, out)
         result["out"] = out
         return result
     return run

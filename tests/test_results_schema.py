@@ -5,7 +5,7 @@ import re
 import pytest
 from conftest import ROOT, SCENES
 
-from fenics_fiber import scene
+from fenics_fiber import load_scene
 from fenics_fiber.experiment import network_program
 
 DOC = (ROOT / "docs" / "results.md").read_text()
@@ -25,7 +25,7 @@ def undocumented(obj: dict, title: str) -> set:
 @pytest.fixture(scope="module")
 def network_run(tmp_path_factory):
     out = tmp_path_factory.mktemp("schema")
-    s = scene.load(SCENES / "paper.toml", ["network.domain_size=8", "load.levels=[0.2]",
+    s = load_scene(SCENES / "paper.toml", ["network.domain_size=8", "load.levels=[0.2]",
                                            "output.xdmf=false"])
     network_program.run(s, out, progress=lambda *a: None)
     return out
@@ -45,7 +45,7 @@ def test_network_results(network_run):
 
 
 def test_plastic_states_and_beams(tmp_path):
-    s = scene.load(SCENES / "paper.toml", ["network.domain_size=8", "load.levels=[0.2]",
+    s = load_scene(SCENES / "paper.toml", ["network.domain_size=8", "load.levels=[0.2]",
                                            "output.xdmf=false",
                                            "mechanisms.plasticity.enabled=true",
                                            "mechanisms.plasticity.yield_strain=0.002"])
@@ -55,7 +55,7 @@ def test_plastic_states_and_beams(tmp_path):
     for st in doc["states"]:
         assert not undocumented(st, "states[]")
     from fenics_fiber.experiment import single_beam
-    b = scene.load(SCENES / "cantilever.toml", ["mechanisms.plasticity.enabled=true",
+    b = load_scene(SCENES / "cantilever.toml", ["mechanisms.plasticity.enabled=true",
                                                 "mechanisms.plasticity.bending=true",
                                                 "load.unload=true", "output.xdmf=false"])
     beam = single_beam.run(b, tmp_path)
@@ -67,7 +67,7 @@ def test_plastic_states_and_beams(tmp_path):
 
 @pytest.mark.network
 def test_formation_states_and_events(tmp_path):
-    s = scene.load(SCENES / "paper.toml", ["network.domain_size=8", "load.levels=[0.3]",
+    s = load_scene(SCENES / "paper.toml", ["network.domain_size=8", "load.levels=[0.3]",
                                            "output.xdmf=false",
                                            "mechanisms.formation.enabled=true",
                                            "mechanisms.rupture.enabled=true",
@@ -116,7 +116,7 @@ def test_beam_results(run_scene):
 
 def test_cycles_results(tmp_path):
     from fenics_fiber.io.files import read_json
-    s = scene.load(SCENES / "paper.toml", ["network.domain_size=8", "load.levels=[0.2]",
+    s = load_scene(SCENES / "paper.toml", ["network.domain_size=8", "load.levels=[0.2]",
                                            "output.xdmf=false", "load.program=cycles",
                                            "load.cycles=2", "probe.enabled=true"])
     doc = network_program.run(s, tmp_path, progress=lambda *a: None)
@@ -130,7 +130,7 @@ def test_cycles_results(tmp_path):
 
 
 def test_train_sweep_results(tmp_path):
-    s = scene.load(SCENES / "paper.toml", ["network.domain_size=8", "load.levels=[0.1, 0.2]",
+    s = load_scene(SCENES / "paper.toml", ["network.domain_size=8", "load.levels=[0.1, 0.2]",
                                            "output.xdmf=false", "load.program=train_sweep",
                                            "load.train_level=0.1", "load.cycles=1"])
     doc = network_program.run(s, tmp_path, progress=lambda *a: None)

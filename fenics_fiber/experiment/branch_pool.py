@@ -104,7 +104,7 @@ class _Pool:
         if level is None:
             self.owned.append(i)
             try:
-                self.progs[i] = NetworkProgram(net.scene.to_dict(), net.out, MPI.COMM_SELF,
+                self.progs[i] = NetworkProgram(net.scene, net.out, MPI.COMM_SELF,
                                                net.progress)
                 self.progs[i].announce()
                 self.progs[i].contract()
@@ -122,7 +122,7 @@ class _Pool:
                 prog = self.progs.get(i)
                 if prog is None:
                     prog = self.progs[i] = NetworkProgram(
-                        net.scene.to_dict(), net.out, MPI.COMM_SELF, net.progress, writer=False)
+                        net.scene, net.out, MPI.COMM_SELF, net.progress, writer=False)
                 if i not in self.contractions:     # read and verified once per rank
                     self.contractions[i] = self._contraction(prog)
                 prog.recover(level, self.contractions[i])
@@ -212,13 +212,13 @@ def _expected_metrics(net: Network) -> float:
 def _expected(net: Network) -> dict:
     """Each branch's expected wall time [s]: its wall time in an earlier record of this
     directory, else the run's expected time (budget.expected_seconds) shared by load marks."""
-    scene = net.scene.to_dict()
+    scene = net.scene
     per_mark = expected_seconds(scene) / load_marks(scene)
-    load, costs = scene["load"], {}
-    levels = sorted(load["levels"])
-    marks = {"contraction": levels[-1] / load["record_every"] + len(levels)}
+    load, costs = scene.load, {}
+    levels = sorted(load.levels)
+    marks = {"contraction": levels[-1] / load.record_every + len(levels)}
     for level in levels:
-        marks[f"recovery_{level:.{LEVEL_DECIMALS}f}"] = level / load["record_every"] + 1
+        marks[f"recovery_{level:.{LEVEL_DECIMALS}f}"] = level / load.record_every + 1
     for name, n in marks.items():
         try:
             costs[name] = float(read_json(net.out / "branches" / f"{name}.json",

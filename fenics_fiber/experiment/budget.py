@@ -17,7 +17,8 @@ from pathlib import Path
 from fenics_fiber.errors import FenicsFiberError
 from fenics_fiber.network.files import load_network
 from fenics_fiber.network.graph import NetworkError
-from fenics_fiber.scene import SceneError, network_file
+from fenics_fiber.scene import SceneError
+from fenics_fiber.typed_scene import Scene
 
 BASE_MEMORY = 300 * 2**20
 MEMORY_PER_DOF = 20 * 2**10
@@ -36,42 +37,42 @@ def _size(n: float) -> str:
     return ""
 
 
-def network_size(scene: dict) -> tuple[float, float]:
+def network_size(scene: Scene) -> tuple[float, float]:
     """(nodes, segments) of the scene's network: the file's counts, or the generator's."""
-    p = scene["network"]
-    if p["file"]:
+    p = scene.network
+    if p.file:
         try:
-            net = load_network(network_file(scene))
+            net = load_network(scene.network_file())
         except NetworkError:
             return 0.0, 0.0          # the run names what is wrong with the file
         return float(len(net.nodes)), float(len(net.segments))
-    n = p["density"] * p["domain_size"] ** 2
+    n = p.density * p.domain_size ** 2
     return n, 1.7 * n
 
 
-def load_marks(scene: dict) -> float:
+def load_marks(scene: Scene) -> float:
     """Load marks of the whole program: contraction, then every recovery; a cycles program
     repeats each level's contraction and recovery, a train_sweep program makes load.cycles
     training cycles and one cycle per sweep level."""
-    load = scene["load"]
-    levels = load["levels"]
-    every = load["record_every"]
+    load = scene.load
+    levels = load.levels
+    every = load.record_every
     cycle = sum(2 * (lv / every + 1) for lv in levels)          # to every level and back
-    if load["program"] == "train_sweep":
-        return load["cycles"] * 2 * (load["train_level"] / every + 1) + cycle
+    if load.program == "train_sweep":
+        return load.cycles * 2 * (load.train_level / every + 1) + cycle
     contraction = max(levels) / every + len(levels)
-    recoveries = sum(levels) / every + len(levels) if load["recovery"] else 0.0
-    later = (load["cycles"] - 1) * cycle if load["program"] == "cycles" else 0.0
+    recoveries = sum(levels) / every + len(levels) if load.recovery else 0.0
+    later = (load.cycles - 1) * cycle if load.program == "cycles" else 0.0
     return contraction + recoveries + later
 
 
-def estimate(scene: dict) -> dict:
+def estimate(scene: Scene) -> dict:
     """{"dofs", "memory_bytes", "disk_bytes"} of one network run."""
     n, m = network_size(scene)
-    e = scene["network"]["elements_per_segment"]
+    e = scene.network.elements_per_segment
     dofs = 3 * (n + m * (2 * e - 1))
     per_state = 8 * dofs + 24 * m
-    if scene["output"]["xdmf"]:
+    if scene.output.xdmf:
         per_state *= 2
     return {"dofs": dofs, "memory_bytes": BASE_MEMORY + MEMORY_PER_DOF * dofs,
             "disk_bytes": STATES_PER_MARK * load_marks(scene) * per_state}
@@ -84,12 +85,12 @@ SECONDS_PER_DOF_MARK = 1.9e-5
 MECHANISM_FACTORS = {"formation": 9.0, "plasticity": 3.0}
 
 
-def expected_seconds(scene: dict) -> float:
+def expected_seconds(scene: Scene) -> float:
     """A network run's expected wall time on one core here: what orders tasks before any
     has been measured (a scheduling estimate, not a promise)."""
     factor = 1.0
     for name, f in MECHANISM_FACTORS.items():
-        if scene["mechanisms." + name]["enabled"]:
+        if getattr(scene.mechanisms, name).enabled:
             factor *= f
     return SECONDS_PER_DOF_MARK * estimate(scene)["dofs"] * load_marks(scene) * factor
 
@@ -105,15 +106,15 @@ def available_memory() -> float:
     return float("inf")
 
 
-def check(scene: dict, out: Path, runs: int = 1, parallel: int = 1):
+def check(scene: Scene, out: Path, runs: int = 1, parallel: int = 1):
     """Refuse (SceneError naming the size keys) a network program that would not fit:
     `runs` networks into `out`, `parallel` of them at a time."""
-    if scene["geometry"]["type"] != "network":
+    if scene.geometry.type != "network":
         return
     est = estimate(scene)
     memory = est["memory_bytes"] * parallel
     have = available_memory()
-    keys = "network.domain_size / network.density" if not scene["network"]["file"] \
+    keys = "network.domain_size / network.density" if not scene.network.file \
         else "network.file"
     if memory > have:
         raise SceneError(keys, f"this run needs an estimated {_size(memory)} of memory "

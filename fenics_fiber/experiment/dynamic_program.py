@@ -19,7 +19,7 @@ def run_dynamic(prog) -> dict:
     branches are recomputed on every invocation (they are deterministic)."""
     from fenics_fiber.solver.dynamics import DynamicPath
     scene, model, cont, progress = prog.scene, prog.model, prog.cont, prog.progress
-    dyn = DynamicPath(cont, scene["dynamics"])
+    dyn = DynamicPath(cont, scene.dynamics)
     records = []
     for level in prog.levels:
         for phase, start, end in (("contraction", 0.0, level), ("recovery", level, 0.0)):
@@ -61,7 +61,7 @@ def _dynamic_branch(prog, dyn, phase, level, start, end) -> dict:
     error, info = None, {}
     on_state(cont.certify(start, 0, 0.0, "initial"), 0.0, 0.0)
     try:
-        info = dyn.ramp(start, end, on_state, prog.scene["load"]["record_every"])
+        info = dyn.ramp(start, end, on_state, prog.scene.load.record_every)
     except RuntimeError as err:
         error = {"message": str(err)}
     rec = BranchRecord(name, phase, level, "failed" if error else "complete",

@@ -20,13 +20,7 @@ from fenics_fiber.experiment.branch_store import MARK_TOL, BranchStore
 from fenics_fiber.experiment.dynamic_program import run_dynamic
 from fenics_fiber.experiment.network_report import effects, observables
 from fenics_fiber.experiment.probe import probe
-from fenics_fiber.experiment.programs import (
-    cycles,
-    marks,
-    ordered_inclusions,
-    program_tags,
-    train_sweep,
-)
+from fenics_fiber.experiment.programs import marks, program_tags, run_program
 from fenics_fiber.experiment.records import BranchRecord
 from fenics_fiber.experiment.tasks import wait_for_all
 from fenics_fiber.io.files import read_json
@@ -34,10 +28,10 @@ from fenics_fiber.io.xdmf import BeamXDMF
 from fenics_fiber.model.network import NetworkModel
 from fenics_fiber.network.cut import network_label
 from fenics_fiber.network.files import save_network
-from fenics_fiber.scene import run_identity
 from fenics_fiber.scene_schema import LEVEL_DECIMALS
 from fenics_fiber.solver.continuation import Continuation
 from fenics_fiber.solver.records import ContinuationError, State, Stats
+from fenics_fiber.typed_scene import Scene, as_dict
 
 
 class StateRecorder:
@@ -77,7 +71,7 @@ class StateRecorder:
 class NetworkProgram:
     """Contraction through all levels, then recovery from each, into one run directory."""
 
-    def __init__(self, scene: dict, out: Path, comm=MPI.COMM_WORLD, progress=print,
+    def __init__(self, scene: Scene, out: Path, comm=MPI.COMM_WORLD, progress=print,
                  step_progress=None, writer: bool = True):
         """writer: this process claims DIR and writes its run files (run.json, the network,
         fibers.npz); False for the other ranks of a run on several, which only solve
@@ -85,15 +79,16 @@ class NetworkProgram:
         self.scene, self.out, self.progress = scene, Path(out), progress
         self.on_mark = None     # on_mark(record): after a branch's record is written at a mark
         self.t_start = time.perf_counter()
-        self.levels = sorted(scene["load"]["levels"])
+        self.levels = sorted(scene.load.levels)
         # a bad network fails before DIR is claimed
         self.model = NetworkModel(scene, comm, warn=progress)
-        self.store = BranchStore(self.out, run_identity(scene), scene, progress)
+        self.store = BranchStore(self.out, scene.identity(), scene.to_dict(), progress)
         self.files = {}
         if writer:
             self.store.claim()
-            save_network(self.model.net, self.out / "network.geom.json", scene["network"])
-            if scene["output"]["xdmf"]:
+            save_network(self.model.net, self.out / "network.geom.json",
+                         as_dict(scene.network))
+            if scene.output.xdmf:
                 (self.out / "xdmf").mkdir(exist_ok=True)
             self.files = {"fibers.npz": self.model.save_fibers(self.out / "fibers.npz")}
         else:
@@ -102,14 +97,14 @@ class NetworkProgram:
                                       step_progress or (lambda line: None))
         t0 = time.perf_counter()
         self.cont = Continuation(self.model.forms, self.model.bcs, self.model.set_load, None,
-                                 scene["solver"], comm, on_accept=self.recorder,
+                                 scene.solver, comm, on_accept=self.recorder,
                                  terms=self.model.terms, event_hook=self.model.events)
         self.recorder.cont = self.cont
         self.timing = dict(self.model.timing, compile=time.perf_counter() - t0)
 
     def _xdmf(self, name: str, kept: list) -> BeamXDMF | None:
         """The branch's XDMF, with the kept states of a resumed branch written first."""
-        if not self.scene["output"]["xdmf"]:
+        if not self.scene.output.xdmf:
             return None
         model = self.model
         xdmf = BeamXDMF(self.out / "xdmf" / f"{name}.xdmf", model.mesh, model.forms,
@@ -208,24 +203,13 @@ class NetworkProgram:
 
     def run(self) -> dict:
         """The whole program (static or dynamic path); returns the results document."""
-        if self.scene["solver"]["path"] == "dynamic":
+        if self.scene.solver.path == "dynamic":
             return run_dynamic(self)
         model = self.model
         self.announce()
-        program = self.scene["load"]["program"]
-        if program == "train_sweep":
-            records = train_sweep(self)
-        elif (self.scene["load"]["contract_order"], self.scene["load"]["recover_order"]) != \
-                ("together", "together"):
-            records = ordered_inclusions(self)
-        else:
-            contraction = self.contract()
-            records = [contraction] + [self.recover(level, contraction) for level in
-                                       self.levels if self.scene["load"]["recovery"]]
-            if program == "cycles":
-                records += cycles(self, records)
+        records = run_program(self)
         summary = [_level_summary(r) for r in records if r["phase"] == "recovery"]
-        probes = self.probes(records) if self.scene["probe"]["enabled"] else None
+        probes = self.probes(records) if self.scene.probe.enabled else None
         doc = self._document(records, summary, effects(model))
         return doc if probes is None else doc | {"probes": probes}
 
@@ -239,10 +223,10 @@ class NetworkProgram:
     def probes(self, records: list) -> list[dict]:
         """Probe stiffness (experiment/probe.py) of the states of probe.at, in the order
         virgin, contracted, recovered; computed anew at every invocation (two solves each)."""
-        strain, at = self.scene["probe"]["strain"], self.scene["probe"]["at"]
+        strain, at = self.scene.probe.strain, self.scene.probe.at
         out = []
         if "virgin" in at:
-            virgin = {"w": np.zeros_like(self.cont.x.array)}
+            virgin = self.virgin_state()
             out.append({"at": "virgin", "level": None,
                         **probe(self.model, self.cont, virgin, 0.0, strain)})
         for phase, name in (("contraction", "contracted"), ("recovery", "recovered")):
@@ -273,11 +257,15 @@ class NetworkProgram:
         return [s for s in states if s["eps_r"] in self.levels and np.array_equal(
             s.get("inclusion_strains", [s["eps_r"]]), self.model.ratios * s["eps_r"])]
 
+    def virgin_state(self) -> dict:
+        """The arrays of the undeformed matrix (w = 0, no internal variables)."""
+        return {"w": np.zeros_like(self.cont.x.array)}
+
     def contract(self) -> dict:
         """Phase 1: the contraction from the reference through every level."""
         return self.branch("contraction", "contraction", None,
                            {"w": np.zeros_like(self.cont.x.array)}, 0.0,
-                           marks(0.0, self.levels[-1], self.scene["load"]["record_every"],
+                           marks(0.0, self.levels[-1], self.scene.load.record_every,
                                   self.levels))
 
     def recover(self, level: float, contraction: dict) -> dict:
@@ -288,7 +276,7 @@ class NetworkProgram:
             return BranchRecord(name, "recovery", level, "not_started", error={
                 "message": f"contraction did not reach {level}"}).to_dict()
         return self.branch(name, "recovery", level, self.store.load_state(at[-1]), level,
-                           marks(level, 0.0, self.scene["load"]["record_every"]))
+                           marks(level, 0.0, self.scene.load.record_every))
 
     def _document(self, records, summary, effects) -> dict:
         """The results document of the run from its branch records."""
@@ -374,7 +362,7 @@ def _level_summary(r: dict) -> dict:
         "error": r.get("error")}
 
 
-def run(scene: dict, out: Path, comm=MPI.COMM_WORLD, progress=print,
+def run(scene: Scene, out: Path, comm=MPI.COMM_WORLD, progress=print,
         step_progress=None) -> dict | None:
     """Contraction through all levels, then recovery from each; returns the results document
     (on rank 0 of `comm`; None on the others). Each rank solves whole branches on its own
@@ -388,16 +376,16 @@ def run(scene: dict, out: Path, comm=MPI.COMM_WORLD, progress=print,
     return _run_on_ranks(scene, Path(out), comm, progress, step_progress)
 
 
-def parallel_branches(scene: dict) -> bool:
+def parallel_branches(scene: Scene) -> bool:
     """Whether the program's branches can be spread over ranks: the contraction through
     every level, then independent recoveries (the static path, inclusions together)."""
-    load = scene["load"]
-    return (scene["solver"]["path"] == "static" and load["recovery"]
-            and load["program"] == "contraction_recovery"
-            and (load["contract_order"], load["recover_order"]) == ("together", "together"))
+    load = scene.load
+    return (scene.solver.path == "static" and load.recovery
+            and load.program == "contraction_recovery"
+            and (load.contract_order, load.recover_order) == ("together", "together"))
 
 
-def _run_on_ranks(scene: dict, out: Path, comm, progress, step_progress) -> dict | None:
+def _run_on_ranks(scene: Scene, out: Path, comm, progress, step_progress) -> dict | None:
     """Rank 0 claims DIR and contracts while the other ranks take recoveries, each as soon as
     the contraction has passed its level (its start state is then on disk: the branch record
     is written at every load mark); rank 0 joins them when the contraction ends. Then rank 0

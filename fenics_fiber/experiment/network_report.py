@@ -22,8 +22,8 @@ def observables(model, fibers: dict | None = None) -> dict:
     u = fibers["w"].reshape(-1, 3)[:, :2]
     xi, N = fibers["xi"], fibers["N"]
     region = (model.seg_r >= 0) & (model.seg_r < REGION)
-    settings = model.scene["metrics"]
-    threshold = force_threshold(N, settings["tension_threshold"], settings["force_floor"])
+    settings = model.scene.metrics
+    threshold = force_threshold(N, settings.tension_threshold, settings.force_floor)
     return {"max_displacement": float(np.hypot(*u.T).max()),
             "excess_length_2Lf": float(xi[region].sum()),
             "tension_fraction_2Lf": tension_fraction(N, model.seg_length, region, threshold),
@@ -38,16 +38,16 @@ def effects(model) -> dict:
     s = model.scene
     return {"geometry": f"{network_label(s)}, "
                         f"{len(model.net.segments)} segments x "
-                        f"{s['network']['elements_per_segment']} elements",
-            "kinematics": s["model"]["kinematics"],
+                        f"{s.network.elements_per_segment} elements",
+            "kinematics": s.model.kinematics,
             "forms": ["beam_residual", "beam_jacobian", "strain_energy", "internal_force",
                       "contour_length"]
-                     + (["axial_force_output"] if s["output"]["xdmf"] else []),
-            "supports": f"{s['network']['boundary']} outer boundary",
+                     + (["axial_force_output"] if s.output.xdmf else []),
+            "supports": f"{s.network.boundary} outer boundary",
             "loads": _load_text(model),
-            "stability": CERTIFICATE_METHOD if s["solver"]["stability"]
+            "stability": CERTIFICATE_METHOD if s.solver.stability
                          else "off",
-            "stabilisation": s["solver"]["stabilisation"],
+            "stabilisation": s.solver.stabilisation,
             "inclusion": _inclusion_text(model),
             "network": network_statistics(model.net),
             "metrics": ["max_displacement", "excess_length_2Lf", "tension_fraction_2Lf",
@@ -92,5 +92,5 @@ def mechanisms(model) -> list[str]:
     """The mechanisms built for this scene."""
     s = model.scene
     return [name for name, on in (("plasticity", model.plasticity is not None),
-                                  ("formation", s["mechanisms.formation"]["enabled"]),
-                                  ("rupture", s["mechanisms.rupture"]["enabled"])) if on]
+                                  ("formation", s.mechanisms.formation.enabled),
+                                  ("rupture", s.mechanisms.rupture.enabled)) if on]

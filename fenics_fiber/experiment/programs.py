@@ -1,6 +1,7 @@
-"""Load programs of a network run beyond the first contraction and its recoveries
-(load.program): `cycles` and `train_sweep`. Each is a sequence of NetworkProgram branches,
-every branch starting from the saved end state of the one before it.
+"""The load programs of a network run (`run_program` picks the scene's): the contraction and
+its recoveries, and beyond them (load.program) `cycles` and `train_sweep`. Each is a sequence
+of branches of a `ProgramHost` (a NetworkProgram), every branch starting from the saved end
+state of the one before it.
 
 - cycles: after the contraction_recovery program, per level, cycles 2 .. load.cycles each
   contract from the previous recovered state to the level and recover to eps_r = 0
@@ -19,12 +20,57 @@ every branch starting from the saved end state of the one before it.
 """
 from __future__ import annotations
 
+from typing import TYPE_CHECKING, Protocol
+
 import numpy as np
 
 from fenics_fiber.experiment.branch_store import MARK_TOL
 from fenics_fiber.scene_schema import LEVEL_DECIMALS
 
+if TYPE_CHECKING:
+    from fenics_fiber.experiment.branch_store import BranchStore
+    from fenics_fiber.model.network import NetworkModel
+    from fenics_fiber.typed_scene import Scene
+
 PROGRAM_TAGS = ("stage", "cycle")      # what a program's branches and states are tagged with
+
+
+class ProgramHost(Protocol):
+    """What a load program drives (experiment.network_program.NetworkProgram): the scene, its
+    sorted levels, the branch store, the model, and its branches."""
+    scene: Scene
+    levels: list[float]
+    store: BranchStore
+    model: NetworkModel
+
+    def branch(self, name: str, phase: str, level, start_state: dict, start: float,
+               marks: list, tags: dict | None = None) -> dict:
+        """Run, resume or reuse one branch; its record."""
+
+    def contract(self) -> dict:
+        """The contraction through every level; its record."""
+
+    def recover(self, level: float, contraction: dict) -> dict:
+        """The recovery from `level` of the contraction `contraction`; its record."""
+
+    def virgin_state(self) -> dict:
+        """The arrays of the undeformed matrix (a branch's start state)."""
+
+
+def run_program(prog: ProgramHost) -> list[dict]:
+    """The scene's load program (load.program, load.contract_order / recover_order); every
+    branch record made, in order."""
+    load = prog.scene.load
+    if load.program == "train_sweep":
+        return train_sweep(prog)
+    if (load.contract_order, load.recover_order) != ("together", "together"):
+        return ordered_inclusions(prog)
+    contraction = prog.contract()
+    records = [contraction] + [prog.recover(level, contraction) for level in prog.levels
+                               if load.recovery]
+    if load.program == "cycles":
+        records += cycles(prog, records)
+    return records
 
 
 def program_tags(record: dict) -> dict:
@@ -41,10 +87,10 @@ def marks(start: float, end: float, every: float, levels=()) -> list[float]:
     return sorted(pts, reverse=end < start)
 
 
-def _cycle(prog, names: tuple, level: float, start_state: dict, tags: dict) -> list:
+def _cycle(prog: ProgramHost, names: tuple, level: float, start_state: dict, tags: dict) -> list:
     """Contract from `start_state` (at eps_r = 0) to `level` and recover; the records made
     (the recovery is left out when the contraction did not complete)."""
-    every = prog.scene["load"]["record_every"]
+    every = prog.scene.load.record_every
     up = prog.branch(names[0], "contraction", level, start_state, 0.0,
                      marks(0.0, level, every), tags)
     if up["status"] != "complete":
@@ -54,13 +100,13 @@ def _cycle(prog, names: tuple, level: float, start_state: dict, tags: dict) -> l
     return [up, down]
 
 
-def cycles(prog, first: list) -> list:
+def cycles(prog: ProgramHost, first: list) -> list:
     """Cycles 2 .. load.cycles of each level, after the records `first` of cycle 1."""
     out = []
     for level in prog.levels:
         prev = next(r for r in first if r["phase"] == "recovery" and r["level"] == level)
         tag = f"{level:.{LEVEL_DECIMALS}f}"
-        for k in range(2, prog.scene["load"]["cycles"] + 1):
+        for k in range(2, prog.scene.load.cycles + 1):
             if prev["status"] != "complete":
                 break
             made = _cycle(prog, (f"cycle{k}_contraction_{tag}", f"cycle{k}_recovery_{tag}"),
@@ -70,13 +116,13 @@ def cycles(prog, first: list) -> list:
     return out
 
 
-def train_sweep(prog) -> list:
+def train_sweep(prog: ProgramHost) -> list:
     """The training cycles, then the sweep; every record made."""
-    load = prog.scene["load"]
-    state = {"w": np.zeros_like(prog.cont.x.array)}
+    load = prog.scene.load
+    state = prog.virgin_state()
     out = []
-    steps = [((f"train{k}_contraction", f"train{k}_recovery"), load["train_level"],
-              {"stage": "train", "cycle": k}) for k in range(1, load["cycles"] + 1)]
+    steps = [((f"train{k}_contraction", f"train{k}_recovery"), load.train_level,
+              {"stage": "train", "cycle": k}) for k in range(1, load.cycles + 1)]
     steps += [((f"sweep_contraction_{lv:.{LEVEL_DECIMALS}f}",
                 f"sweep_recovery_{lv:.{LEVEL_DECIMALS}f}"), lv, {"stage": "sweep"})
               for lv in prog.levels]
@@ -97,12 +143,12 @@ def _order(n: int, how: str) -> list[list[int]]:
     return [[k] for k in (range(n) if how == "listed" else reversed(range(n)))]
 
 
-def ordered_inclusions(prog) -> list:
+def ordered_inclusions(prog: ProgramHost) -> list:
     """The contraction_recovery program with load.contract_order and load.recover_order;
     every record made."""
-    load, model = prog.scene["load"], prog.model
-    n, every = len(model.centers), load["record_every"]
-    up, down = _order(n, load["contract_order"]), _order(n, load["recover_order"])
+    load, model = prog.scene.load, prog.model
+    n, every = len(model.centers), load.record_every
+    up, down = _order(n, load.contract_order), _order(n, load.recover_order)
     model.drive(up[0])
     first = prog.contract()
     records = [first]
@@ -120,7 +166,7 @@ def ordered_inclusions(prog) -> list:
             if rec["status"] != "complete":
                 break
             state, done = prog.store.load_state(rec["states"][-1]), done + group
-        if len(done) < n or not load["recovery"]:
+        if len(done) < n or not load.recovery:
             continue
         left = set(range(n))
         for group in down:

@@ -14,12 +14,11 @@ def execute(scene: Scene, out_dir: Path, comm, progress, step_progress=None) -> 
     solve, write results.json, and for a network its metrics.json; returns results.json's
     content. On several ranks (a network's branches as tasks) every rank solves and rank 0
     writes; the others return None."""
-    resolved = scene.to_dict()
     quiet()
     t0 = time.perf_counter()
-    if resolved["geometry"]["type"] == "network":
+    if scene.geometry.type == "network":
         from fenics_fiber.experiment import network_program
-        result = network_program.run(resolved, out_dir, comm, progress=progress,
+        result = network_program.run(scene, out_dir, comm, progress=progress,
                                      step_progress=step_progress)
         if comm.size > 1:                # rank 0 writes results.json, every rank the metrics
             return _write_on_ranks(scene, out_dir, result, t0, comm)
@@ -27,7 +26,7 @@ def execute(scene: Scene, out_dir: Path, comm, progress, step_progress=None) -> 
             return None
     else:
         from fenics_fiber.experiment import single_beam
-        result = single_beam.run(resolved, out_dir, comm)
+        result = single_beam.run(scene, out_dir, comm)
     return write_outputs(scene, out_dir, result, time.perf_counter() - t0)
 
 
@@ -61,7 +60,7 @@ def write_outputs(scene: Scene, out_dir: Path, result: dict, wall: float,
     # this process's peak so far (in a study rank: the largest of the seeds it has run)
     doc["timing"]["peak_rss_mib"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     doc = write_json(out_dir / "results.json", doc)
-    if metrics and resolved["geometry"]["type"] == "network":
+    if metrics and scene.geometry.type == "network":
         from fenics_fiber.analysis.run_metrics import evaluate_run
         evaluate_run(out_dir)
     return doc

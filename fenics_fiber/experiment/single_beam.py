@@ -14,6 +14,7 @@ from fenics_fiber.io.xdmf import BeamXDMF
 from fenics_fiber.model.beam_scene import BeamModel
 from fenics_fiber.solver.continuation import Continuation
 from fenics_fiber.solver.records import ContinuationError
+from fenics_fiber.typed_scene import Scene
 
 
 class LoadPath:
@@ -36,12 +37,12 @@ class LoadPath:
         return self.length
 
 
-def run(scene: dict, out: Path, comm=MPI.COMM_WORLD) -> dict:
+def run(scene: Scene, out: Path, comm=MPI.COMM_WORLD) -> dict:
     """Run a single-beam scene; returns the results document (also written by the caller)."""
     timing = {}
     t0 = time.perf_counter()
     model = BeamModel(scene, comm)
-    xdmf = BeamXDMF(out / "beam.xdmf", model.mesh, model.forms) if scene["output"]["xdmf"] \
+    xdmf = BeamXDMF(out / "beam.xdmf", model.mesh, model.forms) if scene.output.xdmf \
         else None
     timing["build"] = time.perf_counter() - t0
     path = LoadPath()
@@ -54,14 +55,14 @@ def run(scene: dict, out: Path, comm=MPI.COMM_WORLD) -> dict:
             xdmf.write(path.time(state.load))
 
     t0 = time.perf_counter()
-    cont = Continuation(model.forms, model.bcs, model.set_load, model.f_ref, scene["solver"],
+    cont = Continuation(model.forms, model.bcs, model.set_load, model.f_ref, scene.solver,
                         comm, on_accept=on_accept)
     timing["compile"] = time.perf_counter() - t0
     error = None
     t0 = time.perf_counter()
     try:
         cont.run(1.0, 0.0)
-        if scene["load"]["unload"]:
+        if scene.load.unload:
             cont.run(0.0)
     except ContinuationError as err:
         error = err.to_dict()

@@ -11,7 +11,6 @@ in study.json and the others still run. Serial and parallel runs compute the sam
 """
 from __future__ import annotations
 
-import copy
 import resource
 import time
 import traceback
@@ -29,25 +28,17 @@ from fenics_fiber.experiment.run_recipe import execute
 from fenics_fiber.experiment.tasks import Task, run_tasks, wait_for_all
 from fenics_fiber.io.files import DamagedFile, read_json, verify, write_json
 from fenics_fiber.io.study_files import STUDY_FORMAT
-from fenics_fiber.scene import run_identity
 from fenics_fiber.typed_scene import Scene
 
 
-def seed_scene(scene: dict, seed: int) -> dict:
-    """The scene with network.seed set to `seed` (a copy)."""
-    s = copy.deepcopy(scene)
-    s["network"]["seed"] = seed
-    return s
-
-
-def unfinished(run_dir: Path, scene: dict, metrics: bool = True) -> str | None:
+def unfinished(run_dir: Path, scene: Scene, metrics: bool = True) -> str | None:
     """Why a seed is not finished, or None when it is: its results (the same run: identity
     and levels, no error), its saved states and (if `metrics`) its metrics.json are on disk
     and verify."""
     try:
         doc = read_json(run_dir / "results.json", "results")
-        if doc.get("identity") != run_identity(scene) or \
-                doc["scene"]["load"]["levels"] != scene["load"]["levels"]:
+        if doc.get("identity") != scene.identity() or \
+                doc["scene"]["load"]["levels"] != list(scene.load.levels):
             return "its results are of another scene or other levels"
         if doc.get("error") is not None:
             return f"its run stopped: {doc['error']['message']}"
@@ -61,11 +52,10 @@ def unfinished(run_dir: Path, scene: dict, metrics: bool = True) -> str | None:
     return None
 
 
-def run_one(scene: dict, scene_file: str, overrides: list, run_dir: Path, progress,
-            metrics_only: bool = False) -> dict:
+def run_one(scene: Scene, run_dir: Path, progress, metrics_only: bool = False) -> dict:
     """One network's program and its metrics; returns {"seed", "status", ...}.
     metrics_only: recompute metrics.json from the saved states of a finished seed."""
-    seed = scene["network"]["seed"]
+    seed = scene.network.seed
     if metrics_only:
         why = unfinished(run_dir, scene, metrics=False)
         if why is not None:
@@ -80,7 +70,7 @@ def run_one(scene: dict, scene_file: str, overrides: list, run_dir: Path, progre
         return {"seed": seed, "status": "complete", "skipped": True}
     run_dir.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
-    result = execute(Scene(scene, scene_file, tuple(overrides)), run_dir, MPI.COMM_SELF,
+    result = execute(scene, run_dir, MPI.COMM_SELF,
                      lambda line: progress(f"seed {seed}: {line.strip()}"))
     status = "failed" if result["error"] else "complete"
     progress(f"seed {seed}: {status} in {time.perf_counter() - t0:.1f} s")
@@ -89,19 +79,16 @@ def run_one(scene: dict, scene_file: str, overrides: list, run_dir: Path, progre
 
 @dataclass(frozen=True)
 class StudySpec:
-    """One study of a pool: its resolved scene (seeds in study.seeds), the scene file and
-    overrides it came from (provenance), and its directory."""
-    scene: dict
-    scene_file: str
-    overrides: tuple
+    """One study of a pool: its scene (seeds in study.seeds; its file and overrides are the
+    provenance) and its directory."""
+    scene: Scene
     out: Path
 
 
-def run_study(scene: dict, scene_file: str, overrides: list, out: Path,
-              comm=MPI.COMM_WORLD, progress=print, metrics_only: bool = False) -> dict | None:
+def run_study(scene: Scene, out: Path, comm=MPI.COMM_WORLD, progress=print,
+              metrics_only: bool = False) -> dict | None:
     """Run this rank's seeds, then (rank 0) aggregate; returns study.json's content on rank 0."""
-    docs = run_studies([StudySpec(scene, scene_file, tuple(overrides), Path(out))], comm,
-                       progress, metrics_only)
+    docs = run_studies([StudySpec(scene, Path(out))], comm, progress, metrics_only)
     return None if docs is None else docs[0]
 
 
@@ -119,7 +106,7 @@ def run_studies(studies: list[StudySpec], comm=MPI.COMM_WORLD, progress=print,
     wait_for_all(comm)
     t0 = time.perf_counter()
     named = {f"{i}/seed_{seed}": (i, seed) for i, st in enumerate(studies)
-             for seed in st.scene["study"]["seeds"]}
+             for seed in st.scene.study.seeds}
     label = (lambda i: "") if len(studies) == 1 else (lambda i: f"{studies[i].out.name}: ")
 
     def one(task):
@@ -127,8 +114,8 @@ def run_studies(studies: list[StudySpec], comm=MPI.COMM_WORLD, progress=print,
         st = studies[i]
         say = lambda line: progress(f"[rank {rank}] {label(i)}{line}")   # noqa: E731
         try:
-            return i, run_one(seed_scene(st.scene, seed), st.scene_file, list(st.overrides),
-                              st.out / f"seed_{seed}", say, metrics_only)
+            return i, run_one(st.scene.for_seed(seed), st.out / f"seed_{seed}", say,
+                              metrics_only)
         except Exception as err:    # noqa: BLE001 - one seed's crash must not stop the others
             say(f"seed {seed}: FAILED: {err}")
             return i, {"seed": seed, "status": "failed",
@@ -159,11 +146,11 @@ def _pooled(studies: list[StudySpec], named: dict, comm, progress, label, tally)
     rank, nets, keys, mine = comm.rank, [], [], []
     # which seeds are finished: verified once (rank 0), the same answer on every rank
     done = comm.bcast([unfinished(studies[i].out / f"seed_{seed}",
-                                  seed_scene(studies[i].scene, seed)) is None
+                                  studies[i].scene.for_seed(seed)) is None
                        for i, seed in named.values()] if rank == 0 else None, root=0)
     for (i, seed), finished in zip(named.values(), done):
         st = studies[i]
-        scene, run_dir = seed_scene(st.scene, seed), st.out / f"seed_{seed}"
+        scene, run_dir = st.scene.for_seed(seed), st.out / f"seed_{seed}"
 
         def say(line, i=i, seed=seed):
             progress(f"[rank {rank}] {label(i)}seed {seed}: {line.strip()}")
@@ -174,7 +161,7 @@ def _pooled(studies: list[StudySpec], named: dict, comm, progress, label, tally)
             continue
         if rank == 0:
             run_dir.mkdir(parents=True, exist_ok=True)
-        nets.append(Network(Scene(scene, st.scene_file, st.overrides), run_dir, say))
+        nets.append(Network(scene, run_dir, say))
         keys.append((i, seed))
     wait_for_all(comm)                  # every run directory exists
     return mine + [(keys[k][0], {"seed": keys[k][1], **report})
@@ -198,7 +185,7 @@ def _write_study(st: StudySpec, seeds: list, reports: list, size: int) -> dict:
     return doc
 
 
-def _expected_cost(out: Path, scene: dict, seed: int) -> float:
+def _expected_cost(out: Path, scene: Scene, seed: int) -> float:
     """A seed's expected wall time [s]: its last solve's, read from an earlier results.json
     (its time on resume, when only part of it is left, is at most that), else the estimate
     from its size, load marks and mechanisms (budget.expected_seconds)."""
@@ -206,7 +193,7 @@ def _expected_cost(out: Path, scene: dict, seed: int) -> float:
         return float(read_json(out / f"seed_{seed}" / "results.json", "results")
                      ["timing"]["total"])
     except (DamagedFile, KeyError, TypeError, ValueError):
-        return expected_seconds(seed_scene(scene, seed))
+        return expected_seconds(scene.for_seed(seed))
 
 
 def _earlier_invocations(out: Path) -> list:
@@ -260,7 +247,7 @@ def _recovery_path(rows: list) -> list:
             for e, ps in sorted(by_eps.items(), reverse=True)]
 
 
-def aggregate(out: Path, scene: dict, seeds: list) -> dict:
+def aggregate(out: Path, scene: Scene, seeds: list) -> dict:
     """study.json from the per-seed metrics files that exist (failed seeds are listed)."""
     metrics, provenance, probes = {}, {}, []
     for s in sorted(seeds, key=lambda s: s["seed"]):
@@ -273,12 +260,12 @@ def aggregate(out: Path, scene: dict, seeds: list) -> dict:
                                  "error": res["error"], "timing": res["timing"],
                                  "invocations": res.get("invocations", [])}
         probes += res.get("probes", [])
-    levels = _levels([m["levels"] for m in metrics.values()], scene["load"]["levels"])
-    extra = _program_entries(list(metrics.values()), scene["load"]["levels"])
+    levels = _levels([m["levels"] for m in metrics.values()], scene.load.levels)
+    extra = _program_entries(list(metrics.values()), scene.load.levels)
     if probes:
         extra["probes"] = _probes(probes)
     refs = [m["reference"] for m in metrics.values()]
-    return {"format": STUDY_FORMAT, "scene": scene,
+    return {"format": STUDY_FORMAT, "scene": scene.to_dict(),
             "seeds": {str(s["seed"]): {k: v for k, v in s.items() if k != "seed"}
                       for s in seeds},
             "completed_seeds": sorted(metrics),

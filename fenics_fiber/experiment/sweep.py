@@ -70,8 +70,7 @@ def run_sweep(scene: Scene, vary: list[tuple[str, list]], out: Path, comm=MPI.CO
     out/sweep.json; returns its content on rank 0, None on the other ranks."""
     out = Path(out)
     made = variants(scene, vary)
-    specs = [StudySpec(v.to_dict(), v.file, v.overrides, out / variant_name(values))
-             for values, v in made]
+    specs = [StudySpec(v, out / variant_name(values)) for values, v in made]
     docs = run_studies(specs, comm, progress)
     if docs is None:
         return None
@@ -84,7 +83,7 @@ def run_sweep(scene: Scene, vary: list[tuple[str, list]], out: Path, comm=MPI.CO
                          "levels": study["levels"]}
                         for (values, _), spec, study in zip(made, specs, docs)],
            "timing": {"wall_s": docs[0]["invocations"][-1]["wall_s"], "ranks": comm.size,
-                      "tasks": sum(len(spec.scene["study"]["seeds"]) for spec in specs)}}
+                      "tasks": sum(len(spec.scene.study.seeds) for spec in specs)}}
     write_json(out / "sweep.json", doc)
     return doc
 

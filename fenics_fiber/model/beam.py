@@ -69,19 +69,20 @@ def strains(w, mesh, kinematics: str):
     return ufl.dot(a, Rt0) - 1.0, ufl.dot(a, Rn0), kappa
 
 
-def build(mesh, material: dict, model: dict, plasticity: dict | None = None) -> BeamForms:
+def build(mesh, material, model, plasticity=None) -> BeamForms:
     """The beam forms of a mesh for the scene's [material] and [model] tables, and, when
     `plasticity` (the [mechanisms.plasticity] table) is enabled, axial elastoplasticity: the
     residual is then the derivative of the step's incremental potential (model/plasticity.py)
     and the strain energy the stored energy."""
-    V = compat.function_space(mesh, "Lagrange", model["degree"], (3,))
+    V = compat.function_space(mesh, "Lagrange", model.degree, (3,))
     w = dolfinx.fem.Function(V, name="w")
-    degree = model["quadrature_degree"]
+    degree = model.quadrature_degree
     dx = ufl.Measure("dx", domain=mesh, metadata={"quadrature_degree": degree})
-    EA, GA, EI = (dolfinx.fem.Constant(mesh, float(material[k])) for k in ("EA", "GA", "EI"))
-    eps, gamma, kappa = strains(w, mesh, model["kinematics"])
+    EA, GA, EI = (dolfinx.fem.Constant(mesh, float(v))
+                  for v in (material.EA, material.GA, material.EI))
+    eps, gamma, kappa = strains(w, mesh, model.kinematics)
     plastic = None
-    if plasticity is not None and plasticity["enabled"]:
+    if plasticity is not None and plasticity.enabled:
         plastic = FiberPlasticity(mesh, EA, EI, plasticity, degree)
         plastic.bind(eps, kappa, dx)
         density = plastic.stored_density(eps, GA, gamma, EI, kappa)

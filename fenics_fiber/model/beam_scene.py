@@ -14,6 +14,7 @@ from petsc4py import PETSc
 from fenics_fiber import compat
 from fenics_fiber.model import beam, geometry
 from fenics_fiber.solver.stability import CERTIFICATE_METHOD
+from fenics_fiber.typed_scene import Scene, as_dict
 from fenics_fiber.verification.elastica import column_critical_load
 
 
@@ -24,12 +25,12 @@ SUPPORT_COMPONENTS = {"clamped": ("u_x", "u_y", "theta"), "pinned": ("u_x", "u_y
 class BeamModel:
     """Mesh, forms, node dofs, supports and loads of a single-beam scene."""
 
-    def __init__(self, scene: dict, comm=MPI.COMM_WORLD):
+    def __init__(self, scene: Scene, comm=MPI.COMM_WORLD):
         self.scene = scene
-        self.layout = geometry.from_scene(scene["geometry"])
+        self.layout = geometry.from_scene(scene.geometry)
         self.mesh = compat.line_mesh(comm, self.layout.points, self.layout.cells)
-        self.forms = beam.build(self.mesh, scene["material"], scene["model"],
-                                scene["mechanisms.plasticity"])
+        self.forms = beam.build(self.mesh, scene.material, scene.model,
+                                scene.mechanisms.plasticity)
         self.V = self.forms.V
         self._vertex = self._vertex_lookup()
         self.bcs, self.prescribed = self._supports()
@@ -54,16 +55,16 @@ class BeamModel:
         return float(self.forms.w.x.array[self.dof(node, component)])
 
     def _supports(self):
-        sup, geom = self.scene["supports"], self.scene["geometry"]
-        nodes = {"start": sup["start"], "end": sup["start"] if geom["type"] == "toggle"
-                 else sup["end"]}
+        sup, geom = self.scene.supports, self.scene.geometry
+        nodes = {"start": sup.start, "end": sup.start if geom.type == "toggle"
+                 else sup.end}
         bcs, prescribed = [], {}
         for node, kind in nodes.items():
             for comp in SUPPORT_COMPONENTS[kind]:
                 bcs.append(self._bc(node, comp, 0.0))
         for kind, node, comp in (("apex_displacement", "apex", "u_y"),
                                  ("end_rotation", "end", "theta")):
-            if self.scene["load"]["type"] == kind:
+            if self.scene.load.type == kind:
                 c = dolfinx.fem.Constant(self.mesh, 0.0)
                 bcs.append(self._bc(node, comp, c))
                 prescribed[f"{node}_{comp}"] = c
@@ -77,24 +78,24 @@ class BeamModel:
         return dolfinx.fem.dirichletbc(value, dofs, sub)
 
     def _loads(self):
-        load, mat, geom = self.scene["load"], self.scene["material"], self.scene["geometry"]
-        if load["type"] == "apex_displacement":
-            return None, {"apex_deflection": load["value"] * geom["rise"]}
-        if load["type"] == "end_rotation":
-            return None, {"end_rotation": load["value"]}
-        L = geom["length"]
-        phi = math.radians(geom["angle"])
+        load, mat, geom = self.scene.load, self.scene.material, self.scene.geometry
+        if load.type == "apex_displacement":
+            return None, {"apex_deflection": load.value * geom.rise}
+        if load.type == "end_rotation":
+            return None, {"end_rotation": load.value}
+        L = geom.length
+        phi = math.radians(geom.angle)
         t = np.array([math.cos(phi), math.sin(phi)])
         n = np.array([-t[1], t[0]])
-        if load["type"] == "tip_force":
-            d = np.asarray(load["direction"], float)
-            force = load["alpha"] * mat["EI"] / L**2 * d / np.linalg.norm(d)
+        if load.type == "tip_force":
+            d = np.asarray(load.direction, float)
+            force = load.alpha * mat.EI / L**2 * d / np.linalg.norm(d)
             info = {"P": float(np.linalg.norm(force))}
         else:  # compression of a clamped-free column
-            P_cr = column_critical_load(L, mat["EA"], mat["GA"], mat["EI"])
-            P = load["ratio"] * P_cr
-            force = -P * t + load["imperfection"] * P * n
-            info = {"P": P, "P_cr": P_cr, "P_euler": math.pi**2 * mat["EI"] / (4 * L**2)}
+            P_cr = column_critical_load(L, mat.EA, mat.GA, mat.EI)
+            P = load.ratio * P_cr
+            force = -P * t + load.imperfection * P * n
+            info = {"P": P, "P_cr": P_cr, "P_euler": math.pi**2 * mat.EI / (4 * L**2)}
         f = dolfinx.fem.petsc.create_vector(compat.form(self.forms.residual))
         f.set(0.0)
         for comp, value in zip(("u_x", "u_y"), force):
@@ -112,37 +113,37 @@ class BeamModel:
 
     def observables(self) -> dict:
         """The scene observables of the current state (tip or apex; plastic measures)."""
-        g = self.scene["geometry"]
+        g = self.scene.geometry
         out = {}
         if self.forms.plasticity is not None:
             out["plasticity"] = self.forms.plasticity.measures()
-        if g["type"] == "straight":
-            L = g["length"]
+        if g.type == "straight":
+            L = g.length
             return out | {"tip": {"u_x": self.value("end", "u_x") / L,
                                   "u_y": self.value("end", "u_y") / L,
                                   "theta": self.value("end", "theta")}}
-        return out | {"apex": {"deflection": -self.value("apex", "u_y") / g["rise"]}}
+        return out | {"apex": {"deflection": -self.value("apex", "u_y") / g.rise}}
 
     def _effects(self) -> dict:
         s = self.scene
         return {
-            "geometry": f"{s['geometry']['type']} beam, {s['geometry']['elements']} elements "
+            "geometry": f"{s.geometry.type} beam, {s.geometry.elements} elements "
                         "per member",
-            "kinematics": s["model"]["kinematics"],
+            "kinematics": s.model.kinematics,
             "forms": ["beam_residual", "beam_jacobian", "strain_energy", "internal_force"]
-                     + (["axial_force_output"] if s["output"]["xdmf"] else []),
-            "supports": dict(s["supports"]),
+                     + (["axial_force_output"] if s.output.xdmf else []),
+            "supports": as_dict(s.supports),
             "loads": {"apex_displacement": ["prescribed apex displacement"],
                       "end_rotation": ["prescribed end rotation"]}.get(
-                          s["load"]["type"], ["dead tip force"]),
-            "stability": CERTIFICATE_METHOD if s["solver"]["stability"]
+                          s.load.type, ["dead tip force"]),
+            "stability": CERTIFICATE_METHOD if s.solver.stability
                          else "off",
-            "stabilisation": s["solver"]["stabilisation"] + " (linear-algebra term, only "
+            "stabilisation": s.solver.stabilisation + " (linear-algebra term, only "
                              "where plain Newton fails)",
             "inclusion": None,
             "network": None,
             "metrics": [],
-            "mechanisms": ["plasticity"] if s["mechanisms.plasticity"]["enabled"] else [],
-            "program": "load to the target and back to zero" if s["load"]["unload"]
+            "mechanisms": ["plasticity"] if s.mechanisms.plasticity.enabled else [],
+            "program": "load to the target and back to zero" if s.load.unload
                        else "load to the target",
         }

@@ -28,18 +28,18 @@ def polyline(vertices: list[tuple[float, float]], elements_per_member: int) -> L
     return Layout(points, cells)
 
 
-def from_scene(geom: dict) -> Layout:
+def from_scene(geom) -> Layout:
     """The layout of a scene's [geometry] table (straight beam or toggle frame)."""
-    ne = geom["elements"]
-    if geom["type"] == "straight":
-        phi = math.radians(geom["angle"])
-        end = (geom["length"] * math.cos(phi), geom["length"] * math.sin(phi))
+    ne = geom.elements
+    if geom.type == "straight":
+        phi = math.radians(geom.angle)
+        end = (geom.length * math.cos(phi), geom.length * math.sin(phi))
         lay = polyline([(0.0, 0.0), end], ne)
         lay.nodes = {"start": 0, "end": len(lay.points) - 1}
         return lay
-    if geom["type"] == "toggle":
-        b, h = geom["half_span"], geom["rise"]
+    if geom.type == "toggle":
+        b, h = geom.half_span, geom.rise
         lay = polyline([(0.0, 0.0), (b, h), (2 * b, 0.0)], ne)
         lay.nodes = {"start": 0, "apex": ne, "end": 2 * ne}
         return lay
-    raise ValueError(geom["type"])
+    raise ValueError(geom.type)

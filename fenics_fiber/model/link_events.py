@@ -34,25 +34,25 @@ class LinkEvents:
     """The EventHook of the formation and rupture mechanisms on one fiber mesh."""
 
     def __init__(self, links: CrossLinks, cell_segment: np.ndarray, nodes: np.ndarray,
-                 segments: np.ndarray, EI: float, formation: dict, rupture: dict,
+                 segments: np.ndarray, EI: float, formation, rupture,
                  joints: JointWelds | None = None):
         """cell_segment: the segment of each cell; nodes, segments: the reference network
         (L_f); formation, rupture: the scene's mechanism tables; joints: the welds of the
         split joints (rupture applies_to = 'all')."""
         self.links, self.cell_segment, self.joints = links, cell_segment, joints
         self.nodes, self.segments = nodes, segments
-        self.formation = formation if formation["enabled"] else None
-        self.rupture = rupture if rupture["enabled"] else None
+        self.formation = formation if formation.enabled else None
+        self.rupture = rupture if rupture.enabled else None
         on = [t for t in (self.formation, self.rupture) if t is not None]
-        self.tolerance = min(t["event_tolerance"] for t in on)
+        self.tolerance = min(t.event_tolerance for t in on)
         if self.formation is not None:
-            self.capture = formation["capture_distance"]
-            self.cos_max = math.cos(math.radians(formation["max_angle"]))
+            self.capture = formation.capture_distance
+            self.cos_max = math.cos(math.radians(formation.max_angle))
         if self.rupture is not None:
-            self.critical_force = rupture["critical_force"] * math.pi ** 2 * EI
+            self.critical_force = rupture.critical_force * math.pi ** 2 * EI
             self.critical = np.array([self.critical_force,
-                                      rupture["critical_shear"] * math.pi ** 2 * EI,
-                                      rupture["critical_moment"] * EI])
+                                      rupture.critical_shear * math.pi ** 2 * EI,
+                                      rupture.critical_moment * EI])
         self._known = np.zeros(0, dtype=np.int64)   # segment pair keys tested so far
         self._ok = np.zeros(0, dtype=bool)           # ... and whether they may form
         self._near = NearPairs(self._eligible)
@@ -69,7 +69,7 @@ class LinkEvents:
             shared = (a[:, :1] == b).any(axis=1) | (a[:, 1:] == b).any(axis=1)
             P = self.nodes
             d = segments_distance(P[a[:, 0]], P[a[:, 1]], P[b[:, 0]], P[b[:, 1]])
-            crossing_ok = (d == 0) & (not self.formation["exclude_crossings"])
+            crossing_ok = (d == 0) & (not self.formation.exclude_crossings)
             ok = ~shared & ((d > self.capture) | crossing_ok)
             known, answers = np.concatenate([self._known, new]), np.concatenate([self._ok, ok])
             order = np.argsort(known)
@@ -162,7 +162,7 @@ class LinkEvents:
         fint = cont.internal_force()
         forces = self.joints.end_forces(fint.array_r, cont.x.array_r, self.links.X)[welded]
         fint.destroy()
-        if self.rupture["criterion"] == "axial":
+        if self.rupture.criterion == "axial":
             ratio = np.abs(forces[:, 0]) / self.critical[0]
         else:
             ratio = np.hypot.reduce(forces / self.critical, axis=1)

@@ -29,25 +29,26 @@ from fenics_fiber.network.cut import scene_network
 from fenics_fiber.network.graph import NetworkError, nearest_circle
 from fenics_fiber.network.mesh import ATTACHMENT_TAG, mesh_network
 from fenics_fiber.scene import inclusion_models
+from fenics_fiber.typed_scene import Scene, as_dict
 
 
 class NetworkModel:
     """Network, fiber mesh, beam forms and the rigid-inclusion Dirichlet data of a scene."""
 
-    def __init__(self, scene: dict, comm=MPI.COMM_WORLD, warn=None):
-        p, inc = scene["network"], scene["inclusion"]
+    def __init__(self, scene: Scene, comm=MPI.COMM_WORLD, warn=None):
+        p, inc = scene.network, scene.inclusion
         self.scene = scene
         t0 = time.perf_counter()
         self.net = scene_network(scene, warn)
         self.timing = {"generate": time.perf_counter() - t0}
         t0 = time.perf_counter()
         self.split = self._rupturing_joints(scene)
-        meshes = mesh_network(self.net, p["elements_per_segment"], comm, inclusion=False,
+        meshes = mesh_network(self.net, p.elements_per_segment, comm, inclusion=False,
                               order=1, split=self.split)
         self.timing["mesh"] = time.perf_counter() - t0
         self.mesh = meshes.fibers
-        self.forms = beam.build(self.mesh, scene["material"], scene["model"],
-                                scene["mechanisms.plasticity"])
+        self.forms = beam.build(self.mesh, scene.material, scene.model,
+                                scene.mechanisms.plasticity)
         self.plasticity = self.forms.plasticity
         V = self.forms.V
         self.c = np.asarray(self.net.center)
@@ -60,16 +61,16 @@ class NetworkModel:
         at = X[self.attached_blocks]
         self.attached_owner = nearest_circle(at, self.centers, self.radii)
         self.attached_offsets = at - self.centers[self.attached_owner]
-        self.ratios = np.array(inc["strain_ratios"] or [1.0] * len(self.centers))
-        self.programs = self._level_programs(inc["levels"], scene["load"]["levels"])
+        self.ratios = np.array(inc.strain_ratios or [1.0] * len(self.centers))
+        self.programs = self._level_programs(inc.levels, scene.load.levels)
         self.drive(range(len(self.centers)))
         self.g = dolfinx.fem.Function(V)
-        self.models = inclusion_models(inc)
+        self.models = inclusion_models(as_dict(inc))
         rigid = np.array([m == "rigid" for m, _ in self.models])[self.attached_owner]
         self.bcs = [dolfinx.fem.dirichletbc(self.g, self.attached_blocks[rigid])] \
             if rigid.any() else []
         self.clamped_blocks = np.zeros(0, dtype=np.int32)
-        if p["boundary"] == "clamped":
+        if p.boundary == "clamped":
             vx = compat.vertex_coordinates_by_vertex(self.mesh)
             edge = np.flatnonzero(np.abs(vx).max(axis=1) > 0.5 * self.net.domain_size - 0.5)
             self.clamped_blocks = compat.locate_vertex_dofs(V, edge)
@@ -85,23 +86,23 @@ class NetworkModel:
             self.timing["inclusion"] = time.perf_counter() - t0
         self.terms = list(self.ports)
         self.links = self.events = self.joints = None
-        if scene["mechanisms.formation"]["enabled"] or self.split:
+        if scene.mechanisms.formation.enabled or self.split:
             self._link_mechanisms()
 
     def _link_mechanisms(self):
         """Cross-links (an energy term) and their formation and rupture (the event hook)."""
-        s, EI = self.scene, self.scene["material"]["EI"]
-        formation = s["mechanisms.formation"]
-        k = formation["link_stiffness"]
+        s, EI = self.scene, self.scene.material.EI
+        formation = s.mechanisms.formation
+        k = formation.link_stiffness
         constrained = np.unique(np.concatenate([bc.dof_indices()[0] for bc in self.bcs])) \
             if self.bcs else np.zeros(0, dtype=np.int32)
-        self.links = CrossLinks(self.X, self.cell_blocks, k * s["material"]["EA"], k * EI,
+        self.links = CrossLinks(self.X, self.cell_blocks, k * s.material.EA, k * EI,
                                 constrained)
         if self.split:
-            self.joints = self._joint_welds(k * s["material"]["EA"], k * EI, constrained)
+            self.joints = self._joint_welds(k * s.material.EA, k * EI, constrained)
             self.terms.append(self.joints)
         self.events = LinkEvents(self.links, self.cell_segment, self.net.nodes,
-                                 self.net.segments, EI, formation, s["mechanisms.rupture"],
+                                 self.net.segments, EI, formation, s.mechanisms.rupture,
                                  self.joints)
         self.terms.append(self.links)
 
@@ -109,13 +110,13 @@ class NetworkModel:
         """The nodes split into one vertex per segment end (rupture applies_to = 'all'):
         every node of two or more segments but the attachment nodes and, with a clamped
         boundary, the clamped ones."""
-        rupture = scene["mechanisms.rupture"]
-        if not (rupture["enabled"] and rupture["applies_to"] == "all"):
+        rupture = scene.mechanisms.rupture
+        if not (rupture.enabled and rupture.applies_to == "all"):
             return frozenset()
         net = self.net
         joint = net.degrees() >= 2
         joint[net.attachment] = False
-        if scene["network"]["boundary"] == "clamped":
+        if scene.network.boundary == "clamped":
             joint &= np.abs(net.nodes).max(axis=1) <= 0.5 * net.domain_size - 0.5
         return frozenset(np.flatnonzero(joint).tolist())
 
@@ -127,15 +128,15 @@ class NetworkModel:
                           self.far_blocks[seg, end], k_u, k_t, constrained,
                           (self.cell_blocks, self.cell_segment, self.seg_blocks, supported))
 
-    def _compliant(self, k: int, ratio: float, inc: dict, comm, own: np.ndarray):
+    def _compliant(self, k: int, ratio: float, inc, comm, own: np.ndarray):
         """The port energy of compliant inclusion k (fenics_fiber.model.inclusion): its elastic
         disk condensed at its attachment nodes `own`, contracting with its own strain."""
         from fenics_fiber.model.inclusion import PortEnergy, port_stiffness
         c = self.centers[k]
         disk = dataclasses.replace(self.net, center=tuple(c), radius=float(self.radii[k]),
                                    attachment=own, centers=None, radii=None)
-        S = port_stiffness(disk, ratio, self.scene["material"]["EA"], inc["poisson"], comm,
-                           inc["mesh_size"] or None)
+        S = port_stiffness(disk, ratio, self.scene.material.EA, inc.poisson, comm,
+                           inc.mesh_size or None)
         blocks = self.node_block[own]
         dofs = (3 * blocks[:, None] + np.arange(3)).ravel().astype(np.int32)
         rel = self.net.nodes[own] - c

@@ -49,7 +49,7 @@ def return_map(x, xp_n, a_n, K, Y, H, one_sided: bool):
 class FiberPlasticity:
     """The internal variables of one mesh and the UFL terms they enter."""
 
-    def __init__(self, mesh, EA, EI, params: dict, quadrature_degree: int):
+    def __init__(self, mesh, EA, EI, params, quadrature_degree: int):
         """EA, EI: the dolfinx Constants of the axial and bending stiffness; params: the
         scene's [mechanisms.plasticity] table."""
         self.Q = compat.quadrature_space(mesh, quadrature_degree)
@@ -57,17 +57,17 @@ class FiberPlasticity:
         self.ep_n = dolfinx.fem.Function(self.Q, name="plastic_strain")
         self.a_n = dolfinx.fem.Function(self.Q, name="accumulated_plastic_strain")
         self.EA = EA
-        self.N_y = EA * params["yield_strain"]
-        self.H = EA * params["hardening"]
-        self.tension_only = params["tension_only"]
-        self.bending = bool(params["bending"])
+        self.N_y = EA * params.yield_strain
+        self.H = EA * params.hardening
+        self.tension_only = params.tension_only
+        self.bending = bool(params.bending)
         self.variables = [self.ep_n, self.a_n]
         if self.bending:
             self.kp_n = dolfinx.fem.Function(self.Q, name="plastic_curvature")
             self.b_n = dolfinx.fem.Function(self.Q, name="accumulated_plastic_curvature")
             self.EI = EI
-            self.M_p = EI * params["yield_moment"]
-            self.H_b = EI * params["hardening"]
+            self.M_p = EI * params.yield_moment
+            self.H_b = EI * params.hardening
             self.variables += [self.kp_n, self.b_n]
         self._update = None
         self._measures = None

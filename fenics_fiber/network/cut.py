@@ -12,43 +12,43 @@ from fenics_fiber.network.files import load_network
 from fenics_fiber.network.generate import generate
 from fenics_fiber.network.graph import Network, NetworkError, compact_with_map
 from fenics_fiber.network.lab_generator import lab_network
-from fenics_fiber.scene import network_file
+from fenics_fiber.typed_scene import Scene
 
 
-def scene_network(scene: dict, warn=None) -> Network:
+def scene_network(scene: Scene, warn=None) -> Network:
     """The network of a scene: generated, or network.file used exactly as the file says.
 
     A file with attachment nodes is already cut: it is used as it is, with its inclusion
     (whose diameter must be the scene's inclusion.diameter). A file without attachment nodes
     is uncut: the inclusion rules are applied to it around the file's inclusion centre.
     `warn(line)` hears about segments shorter than network.min_segment in a file."""
-    p, inc = scene["network"], scene["inclusion"]
-    if not p["file"]:
-        net = lab_network(p) if p["generator"] == "lab" else generate(p)
-        return cut_inclusion(net, inc["diameter"], p["min_segment"], inc["centers"],
-                             inc["diameters"] or None)
-    path = network_file(scene)
+    p, inc = scene.network, scene.inclusion
+    if not p.file:
+        net = lab_network(p) if p.generator == "lab" else generate(p)
+        return cut_inclusion(net, inc.diameter, p.min_segment, inc.centers,
+                             inc.diameters or None)
+    path = scene.network_file()
     net = load_network(path)
-    _check_file_centers(net, inc["centers"], path)
-    want = np.array(inc["diameters"] or [inc["diameter"]] * len(net.inclusion_centers()))
+    _check_file_centers(net, inc.centers, path)
+    want = np.array(inc.diameters or [inc.diameter] * len(net.inclusion_centers()))
     have = 2 * net.inclusion_radii()
     if have.shape != want.shape or (np.abs(have - want) > 1e-9 * want).any():
-        key = "inclusion.diameters" if inc["diameters"] else "inclusion.diameter"
+        key = "inclusion.diameters" if inc.diameters else "inclusion.diameter"
         what = (f"an inclusion of diameter {have[0]:g} L_f, the scene {want[0]:g}"
                 if len(have) == 1 == len(want) else
                 f"inclusions of diameters {have.tolist()} L_f, the scene {want.tolist()}")
         raise NetworkError(key, f"{path} has {what}; make them agree")
-    short = np.flatnonzero(net.lengths() < p["min_segment"]) if len(net.segments) else []
+    short = np.flatnonzero(net.lengths() < p.min_segment) if len(net.segments) else []
     if len(short) and warn is not None:
         warn(f"WARNING: {path}: {len(short)} segment(s) shorter than network.min_segment "
-             f"= {p['min_segment']:g} L_f (first segments[{short[0]}], "
+             f"= {p.min_segment:g} L_f (first segments[{short[0]}], "
              f"{net.lengths()[short[0]]:.3g} L_f); they are kept and cost Newton iterations")
     if len(net.attachment):
-        _check_as_given(net, path, clamped=p["boundary"] == "clamped")
+        _check_as_given(net, path, clamped=p.boundary == "clamped")
         return replace(net, report=dict(net.report, cut_by="the file (its attachment nodes "
                                         "are used as given)"))
     try:
-        return cut_inclusion(net, inc["diameter"], p["min_segment"], net.inclusion_centers(),
+        return cut_inclusion(net, inc.diameter, p.min_segment, net.inclusion_centers(),
                              2 * have if net.radii else None)
     except NetworkError as err:                          # name the file it came from
         raise NetworkError(err.key, f"{path}: {err.reason}") from None
@@ -88,11 +88,11 @@ def _check_file_centers(net: Network, centers: list, path):
                            "inclusion.centers at its default to use the file's)")
 
 
-def network_label(scene: dict) -> str:
+def network_label(scene: Scene) -> str:
     """How outputs name a scene's network: its seed, or its file."""
-    p = scene["network"]
-    return (f"network file {Path(network_file(scene)).name}" if p["file"]
-            else f"network seed {p['seed']}")
+    p = scene.network
+    return (f"network file {Path(scene.network_file()).name}" if p.file
+            else f"network seed {p.seed}")
 
 
 def cut_inclusion(net: Network, diameter: float, min_segment: float,

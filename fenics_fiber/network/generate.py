@@ -203,7 +203,7 @@ def _compact(X, E):
     return X, E
 
 
-def generate(p: dict) -> Network:
+def generate(p) -> Network:
     """A cropped Lindström-type network from the scene's [network] table (see module doc).
 
     `density` is the realised node density (nodes per L_f^2 of the cropped domain): the
@@ -212,7 +212,7 @@ def generate(p: dict) -> Network:
     and must be within max(5%, 2/sqrt(nodes)). A density that this construction cannot reach
     (sparse networks need long links, which the rescale compresses) is refused.
     """
-    target = p["density"]
+    target = p.density
     generation_density, best = target, None
     for passes in range(1, 6):
         try:
@@ -235,8 +235,8 @@ def generate(p: dict) -> Network:
         raise NetworkError("network.density", f"{target:g} nodes per L_f^2 cannot be "
                            f"reached with mean segment length L_f at this connectivity "
                            f"(realised {realised:.3g}); choose another density")
-    expected = float(np.dot(np.arange(3, 3 + len(p["valency"])), p["valency"]) /
-                     np.sum(p["valency"]))
+    expected = float(np.dot(np.arange(3, 3 + len(p.valency)), p.valency) /
+                     np.sum(p.valency))
     z = statistics_connectivity(net)
     deg = net.degrees()
     xl = deg[deg >= 3]
@@ -249,23 +249,23 @@ def generate(p: dict) -> Network:
     return net
 
 
-def _generate_once(p: dict, generation_density: float) -> Network:
-    rng = np.random.default_rng(p["seed"])
+def _generate_once(p, generation_density: float) -> Network:
+    rng = np.random.default_rng(p.seed)
     L = 1.0                 # L_f, the length unit of every network length
-    size = p["domain_size"]
-    half_gen = 0.5 * size / (1.0 - 2.0 * p["crop"])
+    size = p.domain_size
+    half_gen = 0.5 * size / (1.0 - 2.0 * p.crop)
     n = int(round(generation_density * (2 * half_gen) ** 2 / L**2))
     X = rng.uniform(-half_gen, half_gen, size=(n, 2))
-    val = np.asarray(p["valency"], float)
+    val = np.asarray(p.valency, float)
     targets = rng.choice(np.arange(3, 3 + len(val)), size=n, p=val / val.sum())
-    E = _link(X, targets, p["candidates"], rng)
+    E = _link(X, targets, p.candidates, rng)
     classes = colour_classes(n, E)
-    X = _anneal(X, E, L, p["anneal_sweeps"], p["anneal_temperature"] * L**2, 0.2 * L,
+    X = _anneal(X, E, L, p.anneal_sweeps, p.anneal_temperature * L**2, 0.2 * L,
                 half_gen, rng, classes)
     E, swaps = _swap_endpoints(X, E, L, rng)
     classes = colour_classes(n, E)
-    X = straighten(X, E, classes, p["straighten"])
-    X = _anneal(X, E, L, max(p["anneal_sweeps"] // 4, 1), 0.0, 0.05 * L, half_gen, rng,
+    X = straighten(X, E, classes, p.straighten)
+    X = _anneal(X, E, L, max(p.anneal_sweeps // 4, 1), 0.0, 0.05 * L, half_gen, rng,
                 classes)
     # isotropic rescale about the centre so the mean segment length is exactly L_f (annealing
     # alone converges slowly to it; the realised density is reported)
@@ -277,14 +277,14 @@ def _generate_once(p: dict, generation_density: float) -> Network:
         if not kept.any():
             break
         scale = L / lengths[kept].mean()
-    if not kept.any() or half_gen * scale < 0.5 * size / (1.0 - p["crop"]):
+    if not kept.any() or half_gen * scale < 0.5 * size / (1.0 - p.crop):
         raise NetworkError("network.density", "the links are so long that scaling the mean "
                            "segment length to L_f shrinks the network below the domain plus "
                            "half the crop margin; choose a higher density (or, if "
                            "network.anneal_temperature or anneal_sweeps were changed, "
                            "settings that anneal the links toward L_f)")
     X *= scale
-    X, E, merged = _contract_short(X, E, p["min_segment"] * L)
+    X, E, merged = _contract_short(X, E, p.min_segment * L)
     generated_segments = len(E)
     E = E[_inside(X, E, half)]
     X, E = _compact(X, E)

@@ -153,13 +153,13 @@ def from_inp(path: Path, domain_size: float, diameter: float) -> Network:
                            "duplicate_elements_dropped": len(beams) - len(pairs)})
 
 
-def import_network(path: Path, scene: dict) -> Network:
+def import_network(path: Path, scene) -> Network:
     """A foreign network file by its suffix (.mat or .inp), for the scene's domain and
     inclusion."""
     path = Path(path)
     if not path.is_file():
         raise _bad(path, "no such file")
-    size, diameter = scene["network"]["domain_size"], scene["inclusion"]["diameter"]
+    size, diameter = scene.network.domain_size, scene.inclusion.diameter
     if path.suffix.lower() == ".mat":
         return from_mat(path, size)
     if path.suffix.lower() == ".inp":

@@ -57,17 +57,17 @@ SWAP_WINDOW = (0.5, 2.0)   # x l_fiber
 BRANCH_PASSES, BRANCH_FRACTION = 4, 0.5
 
 
-def lab_network(p: dict) -> Network:
+def lab_network(p) -> Network:
     """An uncut network of the scene's [network] table by the lab's algorithm."""
-    rng = np.random.default_rng(p["seed"])
-    X, fixed = _place(rng, p["lab_size"])
+    rng = np.random.default_rng(p.seed)
+    X, fixed = _place(rng, p.lab_size)
     targets = rng.choice(np.arange(3, 3 + len(VALENCY)), size=len(X), p=VALENCY)
-    E = _link(X, targets, p["candidates"], rng)
+    E = _link(X, targets, p.candidates, rng)
     X, E = _optimise_lengths(X, E, fixed, rng)
     classes = [c[~fixed[c]] for c in colour_classes(len(X), E)]
     for _ in range(BRANCH_PASSES):
         X = straighten(X, E, classes, BRANCH_FRACTION)
-    return to_network(X, E, p["domain_size"], {"generator": "lab", "lab_size": p["lab_size"],
+    return to_network(X, E, p.domain_size, {"generator": "lab", "lab_size": p.lab_size,
                                                "lab_nodes": len(X), "lab_fibers": len(E)})
 
 

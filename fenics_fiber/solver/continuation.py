@@ -40,9 +40,10 @@ RESTARTS = ("branch_switch", "event")   # states after which the predictor start
 class Continuation:
     """Static continuation of one model: single solves (solve_at, relax, the proximal
     fallback), the certificate of a state (certify), critical points and branch switching,
-    and the path (run). States are collected in `states`; counts in `stats`."""
+    and the path (run). States are collected in `states`; counts in `stats`. `opts`: the
+    scene's [solver] section (`Scene.solver`)."""
 
-    def __init__(self, forms, bcs, set_load, f_ref, opts: dict, comm, form_options=None,
+    def __init__(self, forms, bcs, set_load, f_ref, opts, comm, form_options=None,
                  on_accept=None, terms=(), event_hook=None):
         self.forms, self.bcs, self.set_load, self.opts, self.comm = forms, bcs, set_load, opts, comm
         self.on_accept = on_accept
@@ -53,15 +54,15 @@ class Continuation:
                                    **compat.nonlinear_problem_kwargs(form_options))
         self.newton = dolfinx.nls.petsc.NewtonSolver(comm, self.problem)
         self.newton.convergence_criterion = "incremental"
-        self.newton.rtol = opts["rtol"]
-        self.newton.atol = opts["atol"]
-        self.newton.max_it = opts["max_iterations"]
+        self.newton.rtol = opts.rtol
+        self.newton.atol = opts.atol
+        self.newton.max_it = opts.max_iterations
         self.newton.error_on_nonconvergence = False
         ksp = self.newton.krylov_solver
         ksp.setType("preonly")
         ksp.getPC().setType("lu")
-        ksp.getPC().setFactorSolverType(opts["lu"])
-        if opts["lu"] == "petsc":
+        ksp.getPC().setFactorSolverType(opts.lu)
+        if opts.lu == "petsc":
             ksp.getPC().setFactorOrdering("amd")
             ksp.getPC().setFactorShift(PETSc.Mat.FactorShiftType.NONE, 0.0)
         self.constrained = np.unique(np.concatenate(
@@ -142,7 +143,7 @@ class Continuation:
         try:
             n, ok = self.newton.solve(self.w)
         except RuntimeError:
-            n, ok = self.opts["max_iterations"], False
+            n, ok = self.opts.max_iterations, False
         self.stats.timing["newton"] += time.perf_counter() - t0
         self.stats.timing["newton.residual"] += self.problem.timing["residual"] - r0
         self.stats.timing["newton.jacobian"] += self.problem.timing["jacobian"] - j0
@@ -158,7 +159,7 @@ class Continuation:
         (converged, iterations, how)."""
         x0 = self.x.array.copy()
         ok, n = self.solve_at(lam)
-        if ok or self.opts["stabilisation"] != "proximal":
+        if ok or self.opts.stabilisation != "proximal":
             return ok, n, "newton"
         self.x.array[:] = x0
         ok, m = proximal(self, lam)
@@ -192,7 +193,7 @@ class Continuation:
         work = lam * self.f_ref.dot(self.x) if self.f_ref is not None else 0.0
         stored = sum(term.energy(self.x, lam) for term in p.terms)   # the energy terms'
         neg = min_eig = correction = None
-        if self.opts["stability"]:
+        if self.opts.stability:
             self.problem.J(self.x, self.newton.A)
             neg = self.tangent.factor(self.newton.A)
             correction = self.tangent.correction(b)
@@ -203,9 +204,9 @@ class Continuation:
         # equilibrium); residual/|lambda_min| is its worst case, reported beside it
         bound = residual / abs(min_eig) if min_eig else None
         if correction is not None:
-            certified = correction <= self.opts["displacement_tol"]
+            certified = correction <= self.opts.displacement_tol
         else:
-            certified = residual <= self.opts["residual_tol"] * max(scale, 1e-300)
+            certified = residual <= self.opts.residual_tol * max(scale, 1e-300)
         self.stats.timing["certificate"] += time.perf_counter() - t0
         return State(load=lam, energy=float(energy), potential=float(energy + stored - work),
                      residual=float(residual), residual_scale=float(scale),
@@ -248,7 +249,7 @@ class Continuation:
                 return {"load": None, "uncertainty": None}
             # a tolerance below brentq's own relative floor (4 eps |lam|) means that floor;
             # a subnormal critical_tolerance once made it 0, which brentq refuses
-            tol = max(self.opts["critical_tolerance"] * abs(lam_b),
+            tol = max(self.opts.critical_tolerance * abs(lam_b),
                       4 * np.finfo(float).eps * abs(lam_b), 1e-300)
             root = scipy.optimize.brentq(lowest, lam_a, lam_b, xtol=tol)
             return {"load": root, "uncertainty": tol}
@@ -264,14 +265,14 @@ class Continuation:
 
     def _switch_branch(self, state: State) -> State | None:
         """Leave an unstable equilibrium along the lowest eigenvector; None if no stable one."""
-        if not (self.serial and self.opts["branch_switching"]):
+        if not (self.serial and self.opts.branch_switching):
             return None
         vals, vecs = self._lowest_modes()
         if not vals.size:
             return None
         phi = vecs[:, 0]
         disp = np.abs(phi).max()
-        phi *= self.opts["branch_perturbation"] / disp
+        phi *= self.opts.branch_perturbation / disp
         origin = self.x.array.copy()
         # plain Newton from two amplitudes first, the proximal iteration last
         damped = lambda lam: proximal(self, lam, curvature=vals[0])  # noqa: E731
@@ -345,7 +346,7 @@ class Continuation:
         if ok and path.prev_x is not None and ctrl.can_cut():
             correction = np.abs(self.x.array - x_pred).max()
             increment = np.abs(x_pred - x_conv).max()
-            if correction > self.opts["corrector_ratio"] * max(increment, MIN_INCREMENT):
+            if correction > self.opts.corrector_ratio * max(increment, MIN_INCREMENT):
                 self.stats.events.append({"event": "path_jump_rejected", "load": target})
                 ok = False
         return ok, n, "newton"
@@ -353,7 +354,7 @@ class Continuation:
     def _on_failure(self, target, lam, x_conv) -> tuple[int, str]:
         """Plain Newton failed at the smallest step: the proximal iteration, or stop."""
         ok, n, how = False, 0, "newton"
-        if self.opts["stabilisation"] == "proximal":
+        if self.opts.stabilisation == "proximal":
             ok, n = proximal(self, target)
             how = "proximal"
             # plain Newton found no equilibrium near the path even at the minimum step: if
@@ -366,7 +367,7 @@ class Continuation:
             self.set_load(lam)
             raise ContinuationError(
                 f"no converged equilibrium at load {target:.8g} (last converged {lam:.8g}) at "
-                f"the minimum step {self.opts['min_step']:g}"
+                f"the minimum step {self.opts.min_step:g}"
                 + (" even with the proximal stabilisation" if how == "proximal" else ""),
                 target, lam)
         return n, how
@@ -376,7 +377,7 @@ class Continuation:
         before calling it a critical point of the path. True: the step is to be redone."""
         path.lost_stability = (state.negative_eigenvalues or 0) > \
             (self.states[-1].negative_eigenvalues or 0)
-        if path.lost_stability and path.retries < self.opts["stability_retries"] and \
+        if path.lost_stability and path.retries < self.opts.stability_retries and \
                 ctrl.can_cut():
             ctrl.retry_shorter(first=path.retries == 0)
             path.retries += 1
@@ -395,7 +396,7 @@ class Continuation:
                 {"bracket": [lam, state.load], **found,
                  "negative_eigenvalues": [self.states[-1].negative_eigenvalues,
                                           state.negative_eigenvalues]})
-            if crit is not None and self.opts["branch_switching"]:
+            if crit is not None and self.opts.branch_switching:
                 # leave the unstable path just past the critical point, where the new branch
                 # is close; the rest of the step follows on the new branch
                 near = crit + (state.load - crit) * CRITICAL_OFFSET

@@ -60,10 +60,10 @@ def rigid_split(diff_u: np.ndarray, diff_theta: np.ndarray, x: np.ndarray, c) ->
 class DynamicPath:
     """Drives a Continuation's problem through time; records states through on_state."""
 
-    def __init__(self, cont, opts: dict):
+    def __init__(self, cont, opts):
         self.cont, self.o = cont, opts
         p = cont.problem
-        mass = lumped_mass(cont.forms, opts["density"], opts["density"] * opts["rotary_inertia"])
+        mass = lumped_mass(cont.forms, opts.density, opts.density * opts.rotary_inertia)
         self.mass = mass
         self.metric = cont.x.duplicate()
         self.metric.setArray(mass * p.free_mask.array)
@@ -78,9 +78,9 @@ class DynamicPath:
         its anchor and inertia coefficient; returns its load."""
         x_n, v, t, start, end = step
         o, p = self.o, self.cont.problem
-        p.anchor.array[:] = x_n + v / (1.0 / dt + o["damping"])
-        p.mu = 1.0 / dt**2 + o["damping"] / dt
-        return start + (end - start) * smoothstep((t + dt) / o["ramp_time"])
+        p.anchor.array[:] = x_n + v / (1.0 / dt + o.damping)
+        p.mu = 1.0 / dt**2 + o.damping / dt
+        return start + (end - start) * smoothstep((t + dt) / o.ramp_time)
 
     def _locate(self, step: tuple, dt: float) -> tuple[float, float]:
         """The step length, within event_tolerance x dt, at whose end an event criterion is
@@ -131,7 +131,7 @@ class DynamicPath:
         """Smooth-step ramp start -> end over ramp_time, hold hold_time; returns end info."""
         o, cont, p = self.o, self.cont, self.cont.problem
         t0_wall = time.perf_counter()
-        T, hold, dt0 = o["ramp_time"], o["hold_time"], o["time_step"]
+        T, hold, dt0 = o.ramp_time, o.hold_time, o.time_step
         v = np.zeros_like(cont.x.array)
         t, next_record, next_hold = 0.0, record_every, T
         p.metric = self.metric

@@ -42,7 +42,7 @@ def proximal(cont, lam: float, curvature: float | None = None) -> tuple[bool, in
         p.J(cont.x, A)
     diag_mean = _stiffness_scale(cont, A)
     floor = max(2.0 * abs(curvature or 0.0), PROXIMAL_FLOOR * diag_mean)
-    mu = max(cont.opts["proximal_weight"] * diag_mean, floor)
+    mu = max(cont.opts.proximal_weight * diag_mean, floor)
     p.anchor = cont.x.copy()
     total = 0
     for _round in range(PROXIMAL_ROUNDS):
@@ -59,7 +59,7 @@ def proximal(cont, lam: float, curvature: float | None = None) -> tuple[bool, in
         # (increments ~1e-11 against atol 1e-12): if Newton did not move the proximal
         # end state beyond the certificate's tolerance, keep that state; the certificate
         # (Newton correction |K^-1 r|) then decides whether it is an equilibrium
-        if np.abs(cont.x.array - x_end).max() < cont.opts["displacement_tol"]:
+        if np.abs(cont.x.array - x_end).max() < cont.opts.displacement_tol:
             cont.x.array[:] = x_end
             ok = True
             break

@@ -39,10 +39,10 @@ class StepControl:
         self._saved = self.step
 
     @classmethod
-    def from_options(cls, opts: dict, start: float, end: float) -> "StepControl":
-        """From the scene's [solver] table."""
-        return cls(start, end, opts["steps"], opts["max_step"], opts["min_step"], opts["grow"],
-                   opts["cut"], opts["fast_iterations"])
+    def from_options(cls, opts, start: float, end: float) -> "StepControl":
+        """From the scene's [solver] section (`Scene.solver`)."""
+        return cls(start, end, opts.steps, opts.max_step, opts.min_step, opts.grow,
+                   opts.cut, opts.fast_iterations)
 
     def done(self, lam: float) -> bool:
         """Whether lam has reached the end."""

@@ -15,12 +15,14 @@ def test_excess_length_of_a_sinusoidally_buckled_fiber():
 
     from fenics_fiber import compat
     from fenics_fiber.model import beam
+    from fenics_fiber.typed_scene import default_section
     n = 32
     pts = np.stack([np.linspace(0, 1, n + 1), np.zeros(n + 1)], axis=1)
     mesh = compat.line_mesh(MPI.COMM_SELF, pts, np.stack([np.arange(n), np.arange(1, n + 1)],
                                                           axis=1))
-    forms = beam.build(mesh, {"EA": 1.0, "GA": 0.5, "EI": 1e-4},
-                       {"degree": 2, "quadrature_degree": 2, "kinematics": "nonlinear"})
+    forms = beam.build(mesh, default_section("material", EA=1.0, GA=0.5, EI=1e-4),
+                       default_section("model", degree=2, quadrature_degree=2,
+                                       kinematics="nonlinear"))
     A = 0.05
     x = ufl.SpatialCoordinate(mesh)
     forms.w.interpolate(compat.interpolation_expression(

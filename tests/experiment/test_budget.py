@@ -2,7 +2,7 @@
 import pytest
 from conftest import SCENES
 
-from fenics_fiber import scene
+from fenics_fiber import load_scene
 from fenics_fiber.experiment.budget import load_marks
 
 BASE = ["load.levels=[0.2, 0.4]", "load.record_every=0.02"]
@@ -15,4 +15,4 @@ BASE = ["load.levels=[0.2, 0.4]", "load.record_every=0.02"]
      2 * 2 * 16 + (2 * 11 + 2 * 21)),
 ])
 def test_load_marks_of_each_program(sets, marks):
-    assert load_marks(scene.load(SCENES / "paper.toml", BASE + sets)) == pytest.approx(marks)
+    assert load_marks(load_scene(SCENES / "paper.toml", BASE + sets)) == pytest.approx(marks)

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from conftest import SCENES
 
-from fenics_fiber import scene
+from fenics_fiber import load_scene
 from fenics_fiber.experiment import network_program as network_run
 
 pytestmark = pytest.mark.network
@@ -15,7 +15,7 @@ SMALL = ["network.domain_size=10", "output.xdmf=false"]
 
 
 def run(tmp_path, *sets):
-    s = scene.load(SCENES / "paper.toml", SMALL + list(sets))
+    s = load_scene(SCENES / "paper.toml", SMALL + list(sets))
     return network_run.run(s, tmp_path, progress=lambda *a: None)
 
 
@@ -62,7 +62,7 @@ def _hand_network(tmp_path, name, edit):
     """A generated 10 L_f network (seed 3, before the inclusion cut), edited, saved as a file."""
     from fenics_fiber import network
     from fenics_fiber.network.files import save_network
-    p = scene.load(SCENES / "paper.toml", SMALL + ["network.seed=3"])["network"]
+    p = load_scene(SCENES / "paper.toml", SMALL + ["network.seed=3"]).network
     net = network.generate(p)
     nodes, segs = edit(net.nodes.copy(), net.segments.copy(), np.random.default_rng(0))
     path = tmp_path / f"{name}.geom.json"
@@ -143,7 +143,7 @@ def test_fold_on_the_finest_mesh_is_passed(tmp_path):
     moves shrink by 2.5% per iteration. And undamped Newton, started at the equilibrium,
     fails its increment test on round-off. Before the Aitken step and the round-off
     acceptance, this run stopped at 0.0798. ~100 s."""
-    s = scene.load(SCENES / "paper.toml", ["network.elements_per_segment=8",
+    s = load_scene(SCENES / "paper.toml", ["network.elements_per_segment=8",
                                            "output.xdmf=false", "load.levels=[0.12]",
                                            "load.recovery=false"])
     r = network_run.run(s, tmp_path, progress=lambda *a: None)

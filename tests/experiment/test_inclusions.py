@@ -145,7 +145,7 @@ def test_a_rigid_and_a_soft_inclusion(runs, tmp_path):
     keeps its attachment nodes on its contracted circle exactly; the soft one lags behind
     its own (the fibers hold it back: by 7e-6 in strain here, for a disk of modulus
     1e2 EA / L_f^2) and the run recovers to the reference."""
-    from fenics_fiber import scene
+    from fenics_fiber import load_scene
     from fenics_fiber.model.network import NetworkModel
     from fenics_fiber.network.files import load_network
     out = tmp_path / "mixed"
@@ -154,7 +154,7 @@ def test_a_rigid_and_a_soft_inclusion(runs, tmp_path):
     net = load_network(out / "network.geom.json")
     w, _ = contracted_w(out, doc)
     rigid, _ = contracted_w(*runs["together"])
-    model = NetworkModel(scene.load(SCENES / "two-inclusions.toml",
+    model = NetworkModel(load_scene(SCENES / "two-inclusions.toml",
                                     [*SETS, f"network.file='{out / 'network.geom.json'}'"]))
     u = w.reshape(-1, 3)[model.node_block[net.attachment], :2]
     u_rigid = rigid.reshape(-1, 3)[model.node_block[net.attachment], :2]

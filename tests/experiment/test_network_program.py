@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from conftest import ROOT, SCENES
 
-from fenics_fiber import scene
+from fenics_fiber import load_scene, scene
 from fenics_fiber.experiment import network_program as network_run
 from fenics_fiber.io.files import read_json, write_json
 
@@ -19,7 +19,7 @@ SMALL = ["network.domain_size=10", "network.seed=2", "output.xdmf=false"]
 
 
 def run(tmp_path, *overrides, name="run"):
-    s = scene.load(SCENES / "paper.toml", SMALL + list(overrides))
+    s = load_scene(SCENES / "paper.toml", SMALL + list(overrides))
     out = tmp_path / name
     out.mkdir(exist_ok=True)
     return network_run.run(s, out, progress=lambda *a: None), out
@@ -89,7 +89,7 @@ def test_branched_recovery_equals_an_independent_run(two_levels, tmp_path):
 def test_rerun_skips_finished_branches(two_levels):
     r, out = two_levels
     lines = []
-    s = scene.load(SCENES / "paper.toml", SMALL + ["load.levels=[0.1, 0.3]"])
+    s = load_scene(SCENES / "paper.toml", SMALL + ["load.levels=[0.1, 0.3]"])
     again = network_run.run(s, out, progress=lines.append)
     assert sum("reused" in line for line in lines) == 3
     assert len(again["states"]) == len(r["states"])
@@ -107,7 +107,7 @@ def test_a_run_stopped_after_a_branch_s_last_mark_finishes_that_branch(two_level
     rec["status"] = "partial"
     del rec["perturbation_return"], rec["checksum"]
     write_json(path, rec)
-    s = scene.load(SCENES / "paper.toml", SMALL + ["load.levels=[0.1, 0.3]"])
+    s = load_scene(SCENES / "paper.toml", SMALL + ["load.levels=[0.1, 0.3]"])
     lines = []
     r = network_run.run(s, cut, progress=lines.append)
     assert "  recovery_0.3000: resuming at eps_r = 0.0000" in lines

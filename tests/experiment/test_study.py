@@ -200,19 +200,19 @@ def test_sigterm_while_drawing_figures_ends_in_one_line(serial, tmp_path, monkey
 def test_a_failing_seed_is_reported_and_the_others_finish(tmp_path, monkeypatch):
     """A seed whose run crashes is listed in study.json with its error; the other seed's
     metrics are aggregated; the command's summary names the failed seed."""
-    from fenics_fiber import scene
+    from fenics_fiber import load_scene
     from fenics_fiber.experiment import network_program as network_run
     from fenics_fiber.experiment import study as study_mod
     real = network_run.run
 
     def crash_seed_2(sc, out, *a, **k):
-        if sc["network"]["seed"] == 2:
+        if sc.network.seed == 2:
             raise RuntimeError("injected failure")
         return real(sc, out, *a, **k)
     monkeypatch.setattr(network_run, "run", crash_seed_2)
-    sc = scene.load(SCENES / "paper.toml", SMALL + ["load.levels=[0.2]"])
+    sc = load_scene(SCENES / "paper.toml", SMALL + ["load.levels=[0.2]"])
     lines = []
-    doc = study_mod.run_study(sc, "paper.toml", [], tmp_path / "fail", progress=lines.append)
+    doc = study_mod.run_study(sc, tmp_path / "fail", progress=lines.append)
     assert doc["seeds"]["2"]["status"] == "failed"
     assert "injected failure" in doc["seeds"]["2"]["error"]["message"]
     assert doc["seeds"]["1"]["status"] == "complete" and doc["completed_seeds"] == [1]

@@ -30,6 +30,7 @@ from hypothesis import strategies as st
 from strategies import KEYS, invalid_value, small_scene, toml, valid_value
 
 from fenics_fiber import cli
+from fenics_fiber import load_scene
 from fenics_fiber import scene as scene_mod
 from fenics_fiber.errors import FenicsFiberError
 
@@ -283,8 +284,9 @@ def test_mutated_mat_and_inp_files_import_or_are_refused_naming_the_file():
     from fenics_fiber.network.cut import scene_network
     from fenics_fiber.network.files import save_network
     from fenics_fiber.network.importers import import_network
+    from fenics_fiber.typed_scene import as_dict
     tally = Counter()
-    scene = scene_mod.load(SCENES / "paper.toml", [])
+    scene = load_scene(SCENES / "paper.toml")
 
     @settings(PROFILE, max_examples=N_FILES)
     @given(mutated=mutated_import())
@@ -299,9 +301,8 @@ def test_mutated_mat_and_inp_files_import_or_are_refused_naming_the_file():
                 assert str(path) in str(err) and "\n" not in str(err), str(err)
                 tally["refused"] += 1
                 return
-            save_network(net, Path(d) / "network.geom.json", scene["network"])
-            used = dict(scene, network=dict(scene["network"],
-                                            file=str(Path(d) / "network.geom.json")))
+            save_network(net, Path(d) / "network.geom.json", as_dict(scene.network))
+            used = scene.with_network_file(Path(d) / "network.geom.json")
             try:
                 scene_network(used)
                 tally["imported and cut"] += 1

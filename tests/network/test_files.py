@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from conftest import ROOT, SCENES, cli_in_process
 
-from fenics_fiber import scene
+from fenics_fiber import load_scene
 from fenics_fiber.network.cut import network_label, scene_network
 from fenics_fiber.network.graph import NetworkError
 
@@ -21,7 +21,7 @@ def cli(*args):
 
 
 def scene_with(path, *sets):
-    return scene.load(SCENES / "paper.toml", [f"network.file='{path}'", *sets])
+    return load_scene(SCENES / "paper.toml", [f"network.file='{path}'", *sets])
 
 
 def test_a_saved_network_loaded_back_gives_bitwise_the_same_run(tmp_path):

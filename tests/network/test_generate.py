@@ -3,12 +3,12 @@ import numpy as np
 import pytest
 from conftest import SCENES
 
-from fenics_fiber import network, scene
+from fenics_fiber import load_scene, network, scene
 from fenics_fiber.network.graph import NetworkError
 
 
 def paper(*overrides):
-    return scene.load(SCENES / "paper.toml", list(overrides))
+    return load_scene(SCENES / "paper.toml", list(overrides))
 
 
 @pytest.fixture(scope="module")
@@ -16,7 +16,7 @@ def networks():
     out = {}
     for seed in (1, 2, 3, 4):
         p = paper(f"network.seed={seed}")
-        out[seed] = network.cut_inclusion(network.generate(p["network"]), 2.0, 0.05)
+        out[seed] = network.cut_inclusion(network.generate(p.network), 2.0, 0.05)
     return out
 
 
@@ -36,16 +36,16 @@ def test_statistics_meet_targets(networks, seed):
 
 
 def test_seed_determines_the_network():
-    p = paper("network.seed=7")["network"]
+    p = paper("network.seed=7").network
     a, b = network.generate(p), network.generate(p)
     assert np.array_equal(a.nodes, b.nodes) and np.array_equal(a.segments, b.segments)
-    c = network.generate(paper("network.seed=8")["network"])
+    c = network.generate(paper("network.seed=8").network)
     assert len(c.nodes) != len(a.nodes) or not np.array_equal(c.nodes, a.nodes)
 
 
 def test_unreachable_density_names_the_key():
     with pytest.raises(NetworkError) as err:
-        network.generate(paper("network.density=0.8")["network"])
+        network.generate(paper("network.density=0.8").network)
     assert err.value.key == "network.density"
 
 

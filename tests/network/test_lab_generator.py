@@ -3,7 +3,7 @@ networks are measured by benchmarks/lab_generator.py, not asserted: they do not 
 import numpy as np
 from conftest import SCENES
 
-from fenics_fiber import scene
+from fenics_fiber import load_scene
 from fenics_fiber.network import lab_generator as lab
 from fenics_fiber.network.cut import scene_network
 from fenics_fiber.network.generate import adjacency
@@ -11,7 +11,7 @@ from fenics_fiber.network.statistics import statistics
 
 
 def small(seed=1001, size=8.0):
-    return scene.load(SCENES / "paper.toml", ["network.generator='lab'",
+    return load_scene(SCENES / "paper.toml", ["network.generator='lab'",
                                               f"network.lab_size={size}", f"network.seed={seed}",
                                               "network.domain_size=8"])
 
@@ -85,7 +85,7 @@ def test_small_lab_networks_have_the_lab_networks_length_spread_and_few_triangle
     """The lab's ranges (8 of its networks, 23 L_f square) hold at a 12-unit square for the
     statistics that do not depend on its size; the full comparison is the benchmark's."""
     for seed in (1001, 1002, 1003):
-        s = scene.load(SCENES / "paper.toml", ["network.generator='lab'", "network.lab_size=12",
+        s = load_scene(SCENES / "paper.toml", ["network.generator='lab'", "network.lab_size=12",
                                                "network.domain_size=10", f"network.seed={seed}"])
         net = scene_network(s)
         st = statistics(net)

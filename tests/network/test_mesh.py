@@ -8,15 +8,15 @@ import numpy as np
 import pytest
 from conftest import ROOT, SCENES
 
-from fenics_fiber import compat, network, scene
+from fenics_fiber import compat, load_scene, network
 from fenics_fiber.network.files import load_network, save_network
 from fenics_fiber.network.mesh import ATTACHMENT_TAG, mesh_network
 
 
 @pytest.fixture(scope="module")
 def small():
-    p = scene.load(SCENES / "paper.toml", ["network.domain_size=8", "network.seed=3"])
-    return network.cut_inclusion(network.generate(p["network"]), 2.0, 0.05)
+    p = load_scene(SCENES / "paper.toml", ["network.domain_size=8", "network.seed=3"])
+    return network.cut_inclusion(network.generate(p.network), 2.0, 0.05)
 
 
 @pytest.mark.parametrize("eps,order", [(1, 2), (2, 2), (2, 1)])

@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 from conftest import SCENES
 
-from fenics_fiber import scene
+from fenics_fiber import load_scene
 from fenics_fiber.experiment import network_program as network_run
 from fenics_fiber.solver.dynamics import rigid_split, smoothstep
 
@@ -31,7 +31,7 @@ def test_rigid_split_of_rotation_translation_and_deformation():
 
 @pytest.mark.network
 def test_small_network_quasi_static_dynamics(tmp_path):
-    s = scene.load(SCENES / "paper.toml", ["network.domain_size=10", "network.seed=1",
+    s = load_scene(SCENES / "paper.toml", ["network.domain_size=10", "network.seed=1",
                                            "output.xdmf=false", "solver.path=dynamic",
                                            "load.levels=[0.3]"])
     r = network_run.run(s, tmp_path, progress=lambda *a: None)

@@ -3,7 +3,7 @@ deflection is known exactly: u_tip = lam P (L^3/3EI + L/GA)."""
 import pytest
 from conftest import SCENES
 
-from fenics_fiber import scene
+from fenics_fiber import load_scene
 from fenics_fiber.model.beam_scene import BeamModel
 from fenics_fiber.solver.continuation import Continuation
 from fenics_fiber.verification.elastica import timoshenko_tip_deflection
@@ -33,12 +33,12 @@ class TipThreshold:
 
 
 def cantilever(hook_factory):
-    s = scene.load(SCENES / "cantilever.toml", ["model.kinematics='linear'",
+    s = load_scene(SCENES / "cantilever.toml", ["model.kinematics='linear'",
                                                 f"material.EI={EI}", f"material.GA={GA}",
                                                 "load.alpha=1.0", "output.xdmf=false"])
     model = BeamModel(s)
     hook = hook_factory(model)
-    cont = Continuation(model.forms, model.bcs, model.set_load, model.f_ref, s["solver"],
+    cont = Continuation(model.forms, model.bcs, model.set_load, model.f_ref, s.solver,
                         model.mesh.comm, event_hook=hook)
     cont.run(1.0, 0.0)
     return cont, hook

@@ -2,13 +2,14 @@
 import pytest
 
 from fenics_fiber.solver.steps import StepControl
+from fenics_fiber.typed_scene import default_section
 
 OPTS = {"steps": 10, "max_step": 0.25, "min_step": 1e-3, "grow": 1.5, "cut": 0.5,
         "fast_iterations": 6}
 
 
 def control(start=0.0, end=1.0, **kw):
-    return StepControl.from_options(OPTS | kw, start, end)
+    return StepControl.from_options(default_section("solver", **(OPTS | kw)), start, end)
 
 
 def test_first_step_and_clamping_in_both_directions():

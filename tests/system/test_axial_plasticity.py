@@ -14,8 +14,8 @@ import ufl
 from conftest import ROOT
 from mpi4py import MPI
 
+from fenics_fiber import load_scene
 from fenics_fiber import compat
-from fenics_fiber import scene as scenes
 from fenics_fiber.model.beam_scene import BeamModel
 from fenics_fiber.solver.continuation import Continuation
 
@@ -110,9 +110,9 @@ def test_pushing_yields_only_when_compression_may_yield(tmp_path, tension_only, 
 
 
 def test_reloading_is_elastic_up_to_the_reached_force_and_hardens_beyond(tmp_path):
-    scene = scenes.load(scene_file(tmp_path))
+    scene = load_scene(scene_file(tmp_path))
     model = BeamModel(scene, MPI.COMM_SELF)
-    cont = Continuation(model.forms, model.bcs, model.set_load, model.f_ref, scene["solver"],
+    cont = Continuation(model.forms, model.bcs, model.set_load, model.f_ref, scene.solver,
                         MPI.COMM_SELF)
     plastic = model.forms.plasticity
     elongation = compat.form(plastic.ep_n * model.forms.dx)

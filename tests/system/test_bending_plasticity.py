@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 from mpi4py import MPI
 
-from fenics_fiber import scene as scenes
+from fenics_fiber import load_scene
 from fenics_fiber.model.beam_scene import BeamModel
 from fenics_fiber.solver.continuation import Continuation
 from fenics_fiber.solver.records import ContinuationError
@@ -51,9 +51,9 @@ def cantilever(tmp_path, elements, hardening, alpha=ALPHA):
     path = tmp_path / "hinge.toml"
     path.write_text(SCENE.format(elements=elements, EI=EI, alpha=alpha, m_p=M_P_RATIO,
                                  h=hardening))
-    s = scenes.load(path)
+    s = load_scene(path)
     model = BeamModel(s, MPI.COMM_SELF)
-    cont = Continuation(model.forms, model.bcs, model.set_load, model.f_ref, s["solver"],
+    cont = Continuation(model.forms, model.bcs, model.set_load, model.f_ref, s.solver,
                         MPI.COMM_SELF)
     return model, cont
 

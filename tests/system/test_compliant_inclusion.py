@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from conftest import SCENES
 
-from fenics_fiber import scene
+from fenics_fiber import load_scene
 from fenics_fiber.experiment import network_program as network_run
 from fenics_fiber.io.files import load_arrays
 
@@ -15,7 +15,7 @@ BASE = ["network.domain_size=10", "network.seed=1", "load.levels=[0.2]", "load.r
 
 
 def contracted(tmp_path, name, *sets):
-    s = scene.load(SCENES / "paper.toml", BASE + list(sets))
+    s = load_scene(SCENES / "paper.toml", BASE + list(sets))
     (tmp_path / name).mkdir()
     r = network_run.run(s, tmp_path / name, progress=lambda *a: None)
     last = r["states"][-1]

@@ -21,13 +21,14 @@ import numpy as np
 import pytest
 from mpi4py import MPI
 
-from fenics_fiber import compat, scene
+from fenics_fiber import compat
 from fenics_fiber.model import beam
 from fenics_fiber.model.crosslinks import CrossLinks
 from fenics_fiber.model.link_events import LinkEvents
 from fenics_fiber.network.graph import Network
 from fenics_fiber.network.mesh import mesh_network
 from fenics_fiber.solver.continuation import Continuation
+from fenics_fiber.typed_scene import default_section
 
 pytestmark = pytest.mark.network
 
@@ -43,8 +44,8 @@ def two_fibers(rupture_force=None, link_stiffness=1e6, max_angle=90.0):
     net = Network(np.array([[1.0, 0.0], [0.0, 0.0], [0.0, G0], [1.0, G0]]),
                   np.array([[0, 1], [2, 3]]), domain_size=3.0, center=(5.0, 5.0), radius=0.1)
     meshes = mesh_network(net, 8, MPI.COMM_SELF, inclusion=False, order=1)
-    defaults = scene.defaults()
-    forms = beam.build(meshes.fibers, {"EA": EA, "GA": GA, "EI": EI}, defaults["model"])
+    forms = beam.build(meshes.fibers, default_section("material", EA=EA, GA=GA, EI=EI),
+                       default_section("model"))
     V = forms.V
     vx = compat.vertex_coordinates_by_vertex(meshes.fibers)
 
@@ -61,13 +62,13 @@ def two_fibers(rupture_force=None, link_stiffness=1e6, max_angle=90.0):
                        link_stiffness * EA, link_stiffness * EI, constrained)
     tags = meshes.fiber_cells
     cell_segment = tags.values[np.argsort(tags.indices)] - 1
-    formation = {"enabled": True, "capture_distance": CAPTURE, "max_angle": max_angle,
-                 "exclude_crossings": True, "event_tolerance": 1e-9}
-    rupture = defaults["mechanisms.rupture"] | {
-        "enabled": rupture_force is not None, "critical_force": rupture_force or 1.0,
-        "event_tolerance": 1e-9}
+    formation = default_section("mechanisms.formation", enabled=True, capture_distance=CAPTURE,
+                                max_angle=max_angle, exclude_crossings=True,
+                                event_tolerance=1e-9)
+    rupture = default_section("mechanisms.rupture", enabled=rupture_force is not None,
+                              critical_force=rupture_force or 1.0, event_tolerance=1e-9)
     events = LinkEvents(links, cell_segment, net.nodes, net.segments, EI, formation, rupture)
-    cont = Continuation(forms, bcs, set_load, None, dict(defaults["solver"]), MPI.COMM_SELF,
+    cont = Continuation(forms, bcs, set_load, None, default_section("solver"), MPI.COMM_SELF,
                         terms=[links], event_hook=events)
     return cont, links, blocks_at([1.0, G0])[0]
 
