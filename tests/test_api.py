@@ -36,6 +36,33 @@ def test_scene_variants_are_validated_and_frozen():
         ff.Scene.from_dict({"geometry": {"type": "spiral"}})
 
 
+def test_a_seed_variant_keeps_the_provenance_and_is_another_run():
+    from fenics_fiber.scene import run_identity
+    s = ff.load_scene(SCENES / "paper.toml", ["network.domain_size=8"])
+    t = s.for_seed(5)
+    assert t.network.seed == 5 and s.network.seed != 5
+    assert (t.file, t.overrides) == (s.file, s.overrides)     # the seed is the study's, no --set
+    assert t.to_dict() == s.replace(**{"network.seed": 5}).to_dict()
+    assert t.identity() == run_identity(t.to_dict()) != s.identity()
+    u = s.with_network_file("x/{seed}.geom.json")
+    assert u.network_file() == f"x/{s.network.seed}.geom.json"
+    assert u.network_file(3) == "x/3.geom.json"
+
+
+def test_a_section_for_assembling_a_model_and_as_json():
+    from fenics_fiber.scene import defaults
+    from fenics_fiber.typed_scene import as_dict, default_section
+    solver = default_section("solver", steps=7)
+    assert solver.steps == 7 and solver.max_step == defaults()["solver"]["max_step"]
+    inc = ff.load_scene(SCENES / "two-inclusions.toml").inclusion
+    assert isinstance(inc.centers, tuple) and isinstance(inc.centers[0], tuple)
+    assert as_dict(inc)["centers"] == ff.load_scene(SCENES / "two-inclusions.toml") \
+        .to_dict()["inclusion"]["centers"]
+    assert isinstance(as_dict(inc)["centers"][0], list)
+    with pytest.raises(TypeError):
+        default_section("solver", no_such_key=1)
+
+
 def test_a_cantilever_from_python_is_the_command_line_run(tmp_path):
     r = ff.run(ff.load_scene(SCENES / "cantilever.toml", {"load.alpha": 3}), tmp_path / "api")
     assert isinstance(r.states[-1].energy, float) and r.states[-1].certified
