@@ -26,6 +26,7 @@ reaches M_p with H_b = 0 is a plastic hinge.
 from __future__ import annotations
 
 import dolfinx.fem
+import numpy as np
 import ufl
 
 from fenics_fiber import compat
@@ -51,14 +52,20 @@ class FiberPlasticity:
 
     def __init__(self, mesh, EA, EI, params, quadrature_degree: int):
         """EA, EI: the dolfinx Constants of the axial and bending stiffness; params: the
-        scene's [mechanisms.plasticity] table."""
+        scene's [mechanisms.plasticity] section. Its numbers enter the forms as Constants,
+        so that the compiled forms serve every yield strain, moment and hardening."""
         self.Q = compat.quadrature_space(mesh, quadrature_degree)
         self.degree = quadrature_degree
         self.ep_n = dolfinx.fem.Function(self.Q, name="plastic_strain")
         self.a_n = dolfinx.fem.Function(self.Q, name="accumulated_plastic_strain")
         self.EA = EA
-        self.N_y = EA * params.yield_strain
-        self.H = EA * params.hardening
+        # one Constant (yield strain, hardening, yield moment): no literal in the forms, and
+        # one Constant only, so that UFL's operand order (which compares Constants by the
+        # text of their creation counts) is the same for every model a process builds
+        numbers = dolfinx.fem.Constant(mesh, np.array(
+            [params.yield_strain, params.hardening, params.yield_moment], dtype=float))
+        self.N_y = EA * numbers[0]
+        self.H = EA * numbers[1]
         self.tension_only = params.tension_only
         self.bending = bool(params.bending)
         self.variables = [self.ep_n, self.a_n]
@@ -66,8 +73,8 @@ class FiberPlasticity:
             self.kp_n = dolfinx.fem.Function(self.Q, name="plastic_curvature")
             self.b_n = dolfinx.fem.Function(self.Q, name="accumulated_plastic_curvature")
             self.EI = EI
-            self.M_p = EI * params.yield_moment
-            self.H_b = EI * params.hardening
+            self.M_p = EI * numbers[2]
+            self.H_b = EI * numbers[1]
             self.variables += [self.kp_n, self.b_n]
         self._update = None
         self._measures = None

@@ -130,3 +130,26 @@ def test_reloading_is_elastic_up_to_the_reached_force_and_hardens_beyond(tmp_pat
     alpha = (1.1 * P - EPS_Y) / H
     assert ep == pytest.approx(alpha, rel=1e-12)
     assert u == pytest.approx(1.1 * P + alpha, rel=1e-12)
+
+
+def test_the_compiled_forms_serve_every_yield_strain_and_hardening(tmp_path):
+    """The mechanism's numbers are a Constant of the forms, not literals: another yield
+    strain or hardening compiles nothing new (equal signatures). And a model built when
+    UFL's Constant counts cross a power of ten (UFL orders Constants by the text of their
+    counts: "10" before "9") has the same forms, so that the round-off of a model does not
+    depend on what the process built before it."""
+    def forms(sets=()):
+        return BeamModel(load_scene(scene_file(tmp_path), list(sets)), MPI.COMM_SELF).forms
+    elastic = ["mechanisms.plasticity.enabled=false"]
+    first, first_elastic = forms(), forms(elastic)
+    other = forms(["mechanisms.plasticity.yield_strain=0.02",
+                   "mechanisms.plasticity.hardening=0"])
+    for model, sets in ((first, ()), (first_elastic, elastic)):
+        while dolfinx.fem.Constant(model.V.mesh, 0.0).count() % 100 != 97:   # next: 98, 99, 100
+            pass
+        straddling = forms(sets)
+        for name in ("residual", "jacobian", "strain_energy"):
+            signature = getattr(model, name).signature()
+            assert getattr(straddling, name).signature() == signature
+            if model is first:
+                assert getattr(other, name).signature() == signature
