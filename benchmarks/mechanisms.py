@@ -18,7 +18,9 @@ events, event-location solves, and the split of the time, each an inclusive shar
 Ratios are against the elastic case of the same networks, measured in this one run.
 
 Usage: python benchmarks/mechanisms.py [--out out/bench] [--seeds 1,2,3] [--size 10]
-       [--levels 0.3,0.6] [--cases elastic,formation] [--full]
+       [--levels 0.3,0.6] [--cases elastic,formation] [--repeat 2] [--full]
+--repeat R: R rounds over every case, each case and network keeping its fastest run (the
+  machines here are shared: one slow spell can double one case's time).
 --full: the study's networks (23 L_f, seeds 1-8) at its 13 levels (hours).
 """
 import argparse
@@ -130,6 +132,16 @@ def table(rows: dict[str, dict]) -> str:
     return "\n".join(lines)
 
 
+def fastest(repeats: list[dict]) -> dict:
+    """The fastest of repeated runs of one case and network, which must agree in every count
+    (the runs are deterministic)."""
+    counts = ("steps", "newton_iterations", "events", "location_solves", "flagged", "states")
+    if any(r[k] != repeats[0][k] for r in repeats for k in counts):
+        raise SystemExit("mechanisms: repeated runs of one case and network differ in their "
+                         "counts: " + "; ".join(str({k: r[k] for k in counts}) for r in repeats))
+    return min(repeats, key=lambda r: r["wall_s"])
+
+
 def summed(parts: list[dict]) -> dict:
     """The networks' measurements of one case added up."""
     return {k: sum(p[k] for p in parts) for k in parts[0]}
@@ -143,6 +155,8 @@ def main():
     ap.add_argument("--levels", default="0.3,0.6")
     ap.add_argument("--cases", default=",".join(CASES), help="comma-separated case names")
     ap.add_argument("--full", action="store_true", help="the study's networks and levels")
+    ap.add_argument("--repeat", type=int, default=1,
+                    help="rounds over every case; each case and network keeps its fastest")
     ap.add_argument("--one", help=argparse.SUPPRESS)    # a child: these scene sets, in --out
     args = ap.parse_args()
     if args.one is not None:
@@ -159,17 +173,20 @@ def main():
         seeds = [int(s) for s in args.seeds.split(",")]
         common = [f"network.domain_size={args.size}", f"load.levels=[{args.levels}]"]
     base = Path(args.out) / "mechanisms"
-    rows, per_network = {}, {}
-    for i, name in enumerate(names):
-        parts = []
-        for seed in seeds:
-            parts.append(case(base / f"case{i}-seed{seed}",
-                              [*common, f"network.seed={seed}", *CASES[name]]))
-            print(f"  {name}, seed {seed}: {parts[-1]['wall_s']:.1f} s", file=sys.stderr)
-        per_network[name] = parts
-        rows[name] = summed(parts)
+    runs = {}               # (case, seed) -> the measurements of every round
+    for r in range(args.repeat):          # rounds over every case: a slow spell hits them all
+        for i, name in enumerate(names):
+            for seed in seeds:
+                got = case(base / f"case{i}-seed{seed}",
+                           [*common, f"network.seed={seed}", *CASES[name]])
+                runs.setdefault((name, seed), []).append(got)
+                print(f"  round {r + 1}, {name}, seed {seed}: {got['wall_s']:.1f} s",
+                      file=sys.stderr)
+    per_network = {name: [fastest(runs[name, seed]) for seed in seeds] for name in names}
+    rows = {name: summed(parts) for name, parts in per_network.items()}
     setting = ("the study's networks (23 L_f, seeds 1-8), 13 levels" if args.full else
                f"{args.size:g} L_f, seeds {args.seeds}, levels {args.levels}")
+    setting += f"; the fastest of {args.repeat} round(s)"
     print(f"paper scene, static, XDMF off: {setting}; shares are inclusive (% of wall)")
     print(table(rows))
     Path(args.out).mkdir(parents=True, exist_ok=True)
