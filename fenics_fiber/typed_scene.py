@@ -86,15 +86,18 @@ class Scene:
     def for_seed(self, seed: int) -> Scene:
         """This scene with network.seed = `seed` and the same provenance (a study's seeds come
         from study.seeds, not from an override)."""
-        data = self.to_dict()
-        data["network"]["seed"] = int(seed)
-        return Scene(data, self.file, self.overrides)
+        return self._with_network(seed=int(seed))
 
     def with_network_file(self, path: str | Path) -> Scene:
         """This scene reading its network from `path` (a network file just written), the
         same provenance."""
+        return self._with_network(file=str(path))
+
+    def _with_network(self, **values) -> Scene:
+        """This scene with these [network] values, set by the program itself (values of the
+        resolved kinds), with the same provenance."""
         data = self.to_dict()
-        data["network"]["file"] = str(path)
+        data["network"].update(values)
         return Scene(data, self.file, self.overrides)
 
     def network_file(self, seed: int | None = None) -> str:

@@ -212,9 +212,8 @@ def _expected_metrics(net: Network) -> float:
 def _expected(net: Network) -> dict:
     """Each branch's expected wall time [s]: its wall time in an earlier record of this
     directory, else the run's expected time (budget.expected_seconds) shared by load marks."""
-    scene = net.scene
-    per_mark = expected_seconds(scene) / load_marks(scene)
-    load, costs = scene.load, {}
+    per_mark = expected_seconds(net.scene) / load_marks(net.scene)
+    load, costs = net.scene.load, {}
     levels = sorted(load.levels)
     marks = {"contraction": levels[-1] / load.record_every + len(levels)}
     for level in levels:
