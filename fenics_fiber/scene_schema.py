@@ -116,11 +116,11 @@ SCHEMA: dict[str, dict[str, Field]] = {
                       "generate"),
         "seed": _int("random seed of the network (numpy Generator)", 1, 0, MAX_SEED),
         "generator": _choice("annealing: this project's generator (narrow length distribution, "
-                             "many 3-cycles); lab: the Notbohm lab's algorithm from its "
-                             "description (statistics near the lab's networks: "
+                             "many 3-cycles); lab: the Notbohm lab's algorithm rule by rule "
+                             "as its code runs (stage by stage against the lab's runs: "
                              "docs/networks.md)", "annealing", ("annealing", "lab")),
         "lab_size": _num("lab generator: side of its square in the lab's units (the lab: 25, "
-                         "which becomes ~50-100 L_f before the crop)", 25.0, 5.0, 100.0),
+                         "which becomes ~45-55 L_f before the crop)", 25.0, 5.0, 100.0),
         "domain_size": _num("side of the square domain, L_f", 23.0, 4.0, 400.0),
         "density": _num("realised node density, nodes per L_f^2", 2.0, 0.0, 20.0,
                         open_lo=True),

@@ -11,7 +11,7 @@ import numpy as np
 from fenics_fiber.network.files import load_network
 from fenics_fiber.network.generate import generate
 from fenics_fiber.network.graph import Network, NetworkError, compact_with_map
-from fenics_fiber.network.lab_generator import lab_network
+from fenics_fiber.network.lab import lab_network
 from fenics_fiber.typed_scene import Scene
 
 
