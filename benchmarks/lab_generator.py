@@ -7,7 +7,7 @@ generators' cut networks against the lab's networks.
    ours lie in the lab's range widened by 10% of its width on each side, and z, the difference
    of the seed means over its standard error (Welch).
 2. Crop: the same networks scaled and cropped to 23 L_f (uncut) against the lab's 8 measured
-   networks (LAB_RANGES) and crop_statistics.json.
+   networks (LAB_RANGES) and crop_statistics.json (seeds 1001-1005, with z).
 3. Cut: both generators' networks after the inclusion cut against the lab's ranges.
 4. --ablation: each quirk of the lab's code switched off in turn (fenics_fiber.network.lab.
    rules.Quirks), and the statistics that move (|z| > 3 against all quirks on).
@@ -145,7 +145,7 @@ def crop_table(runs: list, lab_crop: dict) -> list:
         out.append({"statistic": key, "lab8": [lo, hi], "lab5": [min(five), max(five)],
                     "ours": [min(ours), max(ours)],
                     "inside": sum(lo <= v <= hi for v in ours), "n": len(ours),
-                    "checked": key in CROP_CHECKED})
+                    "z": z_score(ours, five), "checked": key in CROP_CHECKED})
     return out
 
 
@@ -214,11 +214,12 @@ def main():
 
     crop = crop_table(runs, lab_crop)
     print("\n## Crop (23 L_f square, mean segment length 1, uncut)")
-    print("| statistic | lab, 8 seeds | lab, 1001-1005 | ours | inside lab's 8 | criterion |")
-    print("|---|---|---|---|---|---|")
+    print("| statistic | lab, 8 seeds | lab, 1001-1005 | ours | inside lab's 8 | z (vs the 5) "
+          "| criterion |")
+    print("|---|---|---|---|---|---|---|")
     for r in crop:
         print(f"| {r['statistic']} | {fmt(*r['lab8'])} | {fmt(*r['lab5'])} | "
-              f"{fmt(*r['ours'])} | {r['inside']}/{r['n']} | "
+              f"{fmt(*r['ours'])} | {r['inside']}/{r['n']} | {r['z']:+.1f} | "
               f"{'>= 7 of 8' if r['checked'] else ''} |")
 
     groups = {"lab's networks (data/)": cut_rows("paper-lab.toml", [], [1001, 1002, 1004, 1005]),
