@@ -105,7 +105,8 @@ def _swap_pass(s: LabState, threshold: float, swapping: list, rng, quirks: Quirk
     count."""
     lo, hi = SWAP_WINDOW[0] * L_FIBER, SWAP_WINDOW[1] * L_FIBER
     xs, ys, a, b, rows, en = s.xs, s.ys, s.a, s.b, s.rows, s.stored_en
-    ball = cKDTree(s.positions()).query_ball_point(s.positions(), hi)
+    X = s.positions()
+    ball = cKDTree(X).query_ball_point(X, hi)
     first = 0 if quirks.edge_nodes_rewire else s.n_edge
     accepted = 0
 
