@@ -3,9 +3,9 @@ generators' cut networks against the lab's networks.
 
 1. Stages: the network report's `lab_stages` of 8 seeds of `network.generator = "lab"` (the
    whole square, lab units) against data/lab-networks/stage_statistics.json (the lab's code
-   in Octave, seeds 1001-1005): per stage and statistic, ours min-max against the lab's min-max, how many of
-   ours lie in the lab's range widened by 10% of its width on each side, and z, the difference
-   of the seed means over its standard error (Welch).
+   in Octave, seeds 1001-1005): per stage and statistic, ours min-max against the lab's
+   min-max, how many of ours lie in the lab's range widened by 10% of its width on each side,
+   and z, the difference of the seed means over its standard error (Welch).
 2. Crop: the same networks scaled and cropped to 23 L_f (uncut) against the lab's 8 measured
    networks (LAB_RANGES) and crop_statistics.json (seeds 1001-1005, with z).
 3. Cut: both generators' networks after the inclusion cut against the lab's ranges.
