@@ -35,11 +35,18 @@ def crossings(X, E) -> int:
     return int(cross.sum())
 
 
+def count_triangles(segments) -> int:
+    """The number of 3-cycles of the simple graph of (m, 2) node pairs (repeats and
+    self-loops do not count)."""
+    segments = np.asarray(segments)
+    g = nx.Graph()
+    g.add_edges_from(segments[segments[:, 0] != segments[:, 1]].tolist())
+    return sum(nx.triangles(g).values()) // 3
+
+
 def triangles(net: Network) -> int:
     """The number of 3-cycles (triangles of segments)."""
-    g = nx.Graph()
-    g.add_edges_from(net.segments.tolist())
-    return sum(nx.triangles(g).values()) // 3
+    return count_triangles(net.segments)
 
 
 def statistics(net: Network) -> dict:

@@ -105,6 +105,6 @@ def optimise_branches(s: LabState, rng, quirks: Quirks) -> int:
             for j, e in fresh.items():
                 stored[j] = e
             if not quirks.stale_second_ring:
-                for j in {k for m_ in moves for k in s.neighbours(m_)} - set(fresh):
+                for j in {k for moved in moves for k in s.neighbours(moved)} - set(fresh):
                     stored[j] = node_energy(s, j)
     return accepted

@@ -95,17 +95,16 @@ def repair(X, fibers: list, quirks: Quirks) -> list:
     if not len(low):
         return []
     linked = {}
-    for a, b in fibers:
-        linked.setdefault(a, set()).add(b)
-        linked.setdefault(b, set()).add(a)
+    if not quirks.repair_duplicates:
+        for a, b in fibers:
+            linked.setdefault(a, set()).add(b)
+            linked.setdefault(b, set()).add(a)
     tree = cKDTree(X)
     added = []
     for i in low.tolist():
         want = 3 - int(degree[i])
         _, near = tree.query(X[i], k=min(len(X), 2 + want + (0 if quirks.repair_duplicates
                                                              else 8)))
-        near = [j for j in near.tolist() if j != i]
-        if not quirks.repair_duplicates:
-            near = [j for j in near if j not in linked.get(i, ())]
+        near = [j for j in near.tolist() if j != i and j not in linked.get(i, ())]
         added += [(i, j) for j in near[:want]]
     return added

@@ -57,7 +57,7 @@ def _move_pass(s: LabState, step: float, budget: int, used: int, swapping: list,
     xs, ys, a, b, rows = s.xs, s.ys, s.a, s.b, s.rows
     stored_len, stored_en = s.stored_len, s.stored_en
     n0 = s.n_edge
-    u = (2.0 * rng.random((s.n - n0, 3)) - 1.0).tolist()
+    u = rng.random((s.n - n0, 3)).tolist()
     h = s.half
     keep_inside = not quirks.nodes_leave_square
     accepted = uphill = 0
@@ -66,7 +66,7 @@ def _move_pass(s: LabState, step: float, budget: int, used: int, swapping: list,
             continue
         ux, uy, ua = u[i - n0]
         size = step * (budget - used - accepted) / budget
-        tx, ty = xs[i] + size * ux, ys[i] + size * uy
+        tx, ty = xs[i] + size * (2.0 * ux - 1.0), ys[i] + size * (2.0 * uy - 1.0)
         if keep_inside and (abs(tx) > h or abs(ty) > h):
             continue
         mine = rows[i]
@@ -80,7 +80,7 @@ def _move_pass(s: LabState, step: float, budget: int, used: int, swapping: list,
             cur += stored_en[r]
         if new < cur:
             pass
-        elif new < UPHILL_LIMIT * cur and 0.5 * (ua + 1.0) > UPHILL_ABOVE:
+        elif new < UPHILL_LIMIT * cur and ua > UPHILL_ABOVE:
             uphill += 1
         else:
             continue

@@ -2,10 +2,10 @@
 lab's units (before any crop or rescale): fiber lengths over every stored row."""
 from __future__ import annotations
 
-import networkx as nx
 import numpy as np
 
 from fenics_fiber.network.lab.state import LabState
+from fenics_fiber.network.statistics import count_triangles
 
 
 def stage_statistics(s: LabState) -> dict:
@@ -14,10 +14,7 @@ def stage_statistics(s: LabState) -> dict:
     square."""
     X, E = s.positions(), s.fibers()
     L = np.hypot(*(X[E[:, 0]] - X[E[:, 1]]).T)
-    g = nx.Graph()
-    g.add_edges_from(E[E[:, 0] != E[:, 1]].tolist())
-    triangles = sum(nx.triangles(g).values()) // 3
     return {"mean": float(L.mean()), "median": float(np.median(L)),
             "std": float(L.std(ddof=1)), "p05": float(np.percentile(L, 5)),
             "min": float(L.min()), "max": float(L.max()), "fibers": int(len(E)),
-            "triangles_per_node": triangles / s.n, "nodes_outside_square": s.outside()}
+            "triangles_per_node": count_triangles(E) / s.n, "nodes_outside_square": s.outside()}
