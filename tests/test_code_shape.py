@@ -135,11 +135,13 @@ def test_the_write_check_sees_a_write():
 def test_one_exception_base():
     """Every exception the package defines derives from FenicsFiberError, except a signal
     (Terminated) and the solver's own outcome (ContinuationError: a load that cannot be
-    passed, recorded in the results and reported as exit 3, not an input error)."""
+    passed, recorded in the results and reported as exit 3, not an input error) and the
+    stop of a diverged Newton solve (NonFiniteResidual: caught where the solve is started,
+    never outside the solver)."""
     import inspect
 
     import fenics_fiber as ff
-    outside = {"Terminated", "ContinuationError"}
+    outside = {"Terminated", "ContinuationError", "NonFiniteResidual"}
     found = []
     for name, _, tree in modules():
         module = __import__(name, fromlist=["_"])

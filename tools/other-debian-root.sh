@@ -6,7 +6,7 @@ set -euo pipefail
 root=$1
 suite=$2
 stamp="$root/.fenics_fiber_ready"
-pkgs="python3-dolfinx python3-slepc4py python3-gmsh python3-meshio python3-pytest python3-hypothesis python3-scipy python3-matplotlib python3-h5py python3-networkx openmpi-bin"
+pkgs="python3-dolfinx python3-slepc4py python3-gmsh python3-meshio python3-pytest python3-hypothesis python3-scipy python3-matplotlib python3-h5py python3-networkx python3-numba openmpi-bin"
 if [ -f "$stamp" ] && [ "$(cat "$stamp")" = "$pkgs" ]; then
     echo "$root"; exit 0
 fi

@@ -6,7 +6,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 DEBS="python3-dolfinx python3-gmsh python3-meshio python3-petsc4py python3-slepc4py python3-mpi4py python3-scipy
 python3-matplotlib python3-h5py python3-venv python3-pytest python3-hypothesis python3-networkx openmpi-bin debootstrap
-python3-sphinx python3-myst-parser python3-sphinx-rtd-theme python3-sphinx-gallery"
+python3-sphinx python3-myst-parser python3-sphinx-rtd-theme python3-sphinx-gallery python3-numba"
 missing=$(for p in $DEBS; do dpkg-query -W -f='${Status}\n' "$p" 2>/dev/null | grep -q "ok installed" || echo "$p"; done)
 if [ -n "$missing" ]; then
     echo "setup: installing Debian packages: $missing"

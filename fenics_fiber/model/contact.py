@@ -36,123 +36,21 @@ def p2_basis(xi: np.ndarray) -> np.ndarray:
 
 def curve_point(nodes: np.ndarray, xi: np.ndarray) -> np.ndarray:
     """(k, 2) positions on the quadratic curves `nodes` (k, 3, 2) at xi (k,)."""
-    return np.column_stack(_Curves.of(nodes).point(xi))
-
-
-def _unit(x: np.ndarray) -> np.ndarray:
-    """x clipped to [0, 1] as np.clip(x, 0, 1) gives it (NaN kept; -0 made +0 by the added
-    0), without np.clip's per-call overhead."""
-    return np.minimum(np.maximum(x, 0.0), 1.0) + 0.0
-
-
-class _Curves:
-    """Quadratic curves as the coordinate columns of their nodes (6, k): x0, y0, x1, y1, xm,
-    ym. The closest-point iteration works on (k,) arrays, one per coordinate, to keep its
-    numpy calls few."""
-
-    def __init__(self, columns: np.ndarray):
-        self.columns = columns
-        self.x0, self.y0, self.x1, self.y1, self.xm, self.ym = columns
-
-    @classmethod
-    def of(cls, nodes: np.ndarray) -> "_Curves":
-        """The curves of nodes (k, 3, 2): vertex 0, vertex 1, midpoint."""
-        return cls(nodes.reshape(len(nodes), 6).T)
-
-    def take(self, rows: np.ndarray) -> "_Curves":
-        """The curves `rows` (an index or mask array) of these."""
-        return _Curves(self.columns[:, rows])
-
-    def point(self, xi: np.ndarray):
-        """Position (x, y) at xi (k,)."""
-        n0, n1, nm = p2_basis(xi).T
-        return (n0 * self.x0 + n1 * self.x1 + nm * self.xm,
-                n0 * self.y0 + n1 * self.y1 + nm * self.ym)
-
-    def tangent(self, xi: np.ndarray):
-        """First derivative (x, y) in xi at xi (k,)."""
-        d0, d1, dm = 4 * xi - 3, 4 * xi - 1, 4 - 8 * xi
-        return (d0 * self.x0 + d1 * self.x1 + dm * self.xm,
-                d0 * self.y0 + d1 * self.y1 + dm * self.ym)
-
-    def curvature(self):
-        """Second derivative (x, y) in xi (constant along a quadratic)."""
-        return (4.0 * self.x0 + 4.0 * self.x1 + -8.0 * self.xm,
-                4.0 * self.y0 + 4.0 * self.y1 + -8.0 * self.ym)
-
-
-def _distance2(a: _Curves, b: _Curves, sa, sb):
-    (xa, ya), (xb, yb) = a.point(sa), b.point(sb)
-    dx, dy = xb - xa, yb - ya
-    return dx * dx + dy * dy
-
-
-def _box_step(sa, sb, g0, g1, haa, hbb, hab):
-    """The step (da, db) to the minimiser over [0, 1]^2 of the convex quadratic model
-    g . d + d . H d / 2 from (sa, sb): the Newton point if it lies inside, else the best
-    minimiser along an edge (clipped to it)."""
-    det = haa * hbb - hab * hab
-    best_a, best_b = -(hbb * g0 - hab * g1) / det, -(haa * g1 - hab * g0) / det
-    inside = (sa + best_a >= 0) & (sa + best_a <= 1) & (sb + best_b >= 0) & (sb + best_b <= 1)
-    value = np.where(inside, 0.5 * (g0 * best_a + g1 * best_b), np.inf)   # the model there
-    for edge in (0.0, 1.0):
-        da, db = edge - sa, edge - sb             # a on the edge and b free, then b on it
-        for d0, d1 in ((da, _unit(sb - (g1 + hab * da) / hbb) - sb),
-                       (_unit(sa - (g0 + hab * db) / haa) - sa, db)):
-            q = (g0 * d0 + g1 * d1) + 0.5 * (haa * (d0 * d0) + 2 * hab * d0 * d1
-                                             + hbb * (d1 * d1))
-            better = q < value
-            best_a, best_b = np.where(better, d0, best_a), np.where(better, d1, best_b)
-            value = np.where(better, q, value)
-    return best_a, best_b
-
-
-def _newton_step(a: _Curves, b: _Curves, sa, sb, f):
-    """One projected Newton iteration with backtracking on 1/2 |x_b - x_a|^2 over
-    [0, 1]^2: the new (sa, sb, f) of each pair."""
-    (xa, ya), (xb, yb) = a.point(sa), b.point(sb)
-    (tax, tay), (tbx, tby) = a.tangent(sa), b.tangent(sb)
-    (aax, aay), (abx, aby) = a.curvature(), b.curvature()
-    dx, dy = xb - xa, yb - ya
-    g0, g1 = -(dx * tax + dy * tay), dx * tbx + dy * tby
-    tata, tbtb = tax * tax + tay * tay, tbx * tbx + tby * tby
-    haa, hbb = tata - (dx * aax + dy * aay), tbtb + (dx * abx + dy * aby)
-    hab = -(tax * tbx + tay * tby)
-    convex = (haa > 0) & (haa * hbb - hab * hab > 0)
-    haa, hbb = np.where(convex, haa, tata), np.where(convex, hbb, tbtb)   # else Gauss-Newton
-    damp = 1e-9 * (haa + hbb) + 1e-300
-    step_a, step_b = _box_step(sa, sb, g0, g1, haa + damp, hbb + damp, hab)
-    scale = np.ones(len(sa))
-    for _ in range(5):                                   # backtracking
-        trial_a, trial_b = _unit(sa + scale * step_a), _unit(sb + scale * step_b)
-        f_new = _distance2(a, b, trial_a, trial_b)
-        worse = f_new > f
-        if not worse.any():
-            break
-        scale = np.where(worse, 0.5 * scale, scale)
-    better = f_new <= f
-    return np.where(better, trial_a, sa), np.where(better, trial_b, sb), \
-        np.where(better, f_new, f)
+    n0, n1, nm = p2_basis(xi).T
+    (x0, y0), (x1, y1), (xm, ym) = nodes.transpose(1, 2, 0)
+    return np.column_stack((n0 * x0 + n1 * x1 + nm * xm, n0 * y0 + n1 * y1 + nm * ym))
 
 
 def closest_points(na: np.ndarray, nb: np.ndarray, sa: np.ndarray, sb: np.ndarray):
     """(distance, xi_a, xi_b) of the closest points of pairs of quadratic curves (nodes
     (k, 3, 2) each), by up to NEWTON_ITERATIONS projected Newton iterations on
-    1/2 |x_b - x_a|^2 from (sa, sb). A pair that an iteration leaves unchanged has converged
-    (the next would leave it so too) and iterates no more."""
-    sa, sb = sa.astype(float).copy(), sb.astype(float).copy()
-    a, b = _Curves.of(na), _Curves.of(nb)
-    f = _distance2(a, b, sa, sb)
-    active = np.arange(len(sa))
-    for _ in range(NEWTON_ITERATIONS):
-        if not active.size:
-            break
-        new = _newton_step(a, b, sa[active], sb[active], f[active])
-        moved = (new[0] != sa[active]) | (new[1] != sb[active]) | (new[2] != f[active])
-        sa[active], sb[active], f[active] = new
-        active = active[moved]
-        if not moved.all():
-            a, b = a.take(moved), b.take(moved)
+    1/2 |x_b - x_a|^2 from (sa, sb) (compiled: model/contact_kernels.py, imported here so
+    that only a run with formation pays numba's import, ~0.4 s)."""
+    from fenics_fiber.model.contact_kernels import closest_pairs
+    f, sa, sb = closest_pairs(np.ascontiguousarray(na.reshape(len(na), 6), dtype=float),
+                              np.ascontiguousarray(nb.reshape(len(nb), 6), dtype=float),
+                              np.ascontiguousarray(sa, dtype=float),
+                              np.ascontiguousarray(sb, dtype=float), NEWTON_ITERATIONS)
     return np.sqrt(f), sa, sb
 
 
@@ -199,21 +97,15 @@ def closest_samples(nodes: np.ndarray, pairs: np.ndarray, reach: float, samples=
     pairs = pairs[distance_bound(nodes, pairs) <= reach + SPACING]    # no samples closer
     samples, first, counts = _samples(nodes) if samples is None else samples
     ca, cb = counts[pairs[:, 0]], counts[pairs[:, 1]]
-    sizes = ca * cb                                  # every sample pair of each cell pair
+    sizes = ca * cb                   # the sample pairs compared (a bound on the work)
     if not sizes.sum() <= MAX_SAMPLES:
         raise OverflowError(f"{sizes.sum():.3g} pairs of fiber samples near each other (not "
                             "a state a contact search can serve)")
-    starts = np.cumsum(sizes) - sizes
-    pair = np.repeat(np.arange(len(pairs)), sizes)
-    r = np.arange(pair.size) - np.repeat(starts, sizes)
-    ia, ib = r // cb[pair], r % cb[pair]
-    gap = np.hypot(*(samples[first[pairs[pair, 1]] + ib]
-                     - samples[first[pairs[pair, 0]] + ia]).T)
-    least = np.minimum.reduceat(gap, starts) if len(pairs) else np.zeros(0)
-    at = np.flatnonzero(gap == least[pair])
-    best = at[np.unique(pair[at], return_index=True)[1]]     # the first least of each pair
+    from fenics_fiber.model.contact_kernels import least_sample_gaps
+    least, ia, ib = least_sample_gaps(samples, first, counts, pairs[:, 0].copy(),
+                                      pairs[:, 1].copy())
     keep = least <= reach + SPACING
-    xi = np.stack([ia[best] / (ca - 1), ib[best] / (cb - 1)], axis=1)
+    xi = np.stack([ia / (ca - 1), ib / (cb - 1)], axis=1)
     return pairs[keep], xi[keep]
 
 

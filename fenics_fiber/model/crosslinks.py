@@ -25,6 +25,13 @@ from fenics_fiber.model.contact import p2_basis
 LINK_ARRAYS = ("link_cells", "link_xi", "link_rest", "link_segments", "linked_pairs")
 
 
+def _gap(X: np.ndarray, u: np.ndarray) -> np.ndarray:
+    """x_b - x_a (n, 2) from reference positions and displacements (n, 2, 2), summed as
+    (X_b - X_a) + (u_b - u_a): the reference part is the same float at every state, so a
+    link's gap is not buried in the round-off of its positions."""
+    return (X[:, 1] - X[:, 0]) + (u[:, 1] - u[:, 0])
+
+
 def _rotate(phi: np.ndarray, d: np.ndarray) -> np.ndarray:
     c, s = np.cos(phi), np.sin(phi)
     return np.stack([c * d[:, 0] - s * d[:, 1], s * d[:, 0] + c * d[:, 1]], axis=-1)
@@ -46,6 +53,7 @@ class CrossLinks:
 
     def reset(self):
         """No links (the virgin matrix)."""
+        self._fixed_for = None
         self.cells = np.zeros((0, 2), dtype=np.int64)
         self.xi = np.zeros((0, 2))
         self.rest = np.zeros((0, 4))          # d0_x, d0_y, phi0, dtheta0
@@ -61,15 +69,34 @@ class CrossLinks:
         blocks = self.cell_blocks[cells].reshape(len(cells), 6)
         return (3 * blocks[:, :, None] + np.arange(3)).reshape(len(cells), 18).astype(np.int32)
 
+    def _reference(self, cells: np.ndarray, xi: np.ndarray):
+        """Of the points (cells, xi) of link ends a and b: the P2 basis there (n, 2, 3), the
+        dof blocks of their cells (n, 2, 3) and their reference positions (n, 2, 2)."""
+        N = p2_basis(xi)
+        blocks = self.cell_blocks[cells]
+        return N, blocks, np.einsum("nej,nejk->nek", N, self.X[blocks])
+
+    @staticmethod
+    def _moved(w: np.ndarray, N: np.ndarray, blocks: np.ndarray):
+        """Displacements (n, 2, 2) and rotations (n, 2) at those points for the dofs w."""
+        W = w.reshape(-1, 3)[blocks]                        # (n, 2, 3, 3)
+        return np.einsum("nej,nejk->nek", N, W[..., :2]), np.einsum("nej,nej->ne", N, W[..., 2])
+
+    def _links_fixed(self):
+        """(N, blocks, X, dofs) of the current links' ends (`_reference`, `_dofs`), computed
+        once per set of links (the arrays are replaced, never changed in place, when links
+        form, break or are restored)."""
+        if self._fixed_for is None or self._fixed_for[0] is not self.cells or \
+                self._fixed_for[1] is not self.xi:
+            self._fixed = (*self._reference(self.cells, self.xi), self._dofs(self.cells))
+            self._fixed_for = (self.cells, self.xi)
+        return self._fixed
+
     def interpolate(self, w: np.ndarray, cells: np.ndarray, xi: np.ndarray):
         """Reference positions (n, 2, 2), displacements (n, 2, 2) and rotations (n, 2) of the
         points (cells, xi) of link ends a and b, for the dof vector w."""
-        N = p2_basis(xi)                                    # (n, 2, 3)
-        blocks = self.cell_blocks[cells]                    # (n, 2, 3)
-        W = w.reshape(-1, 3)[blocks]                        # (n, 2, 3, 3)
-        X = np.einsum("nej,nejk->nek", N, self.X[blocks])
-        u = np.einsum("nej,nejk->nek", N, W[..., :2])
-        return X, u, np.einsum("nej,nej->ne", N, W[..., 2])
+        N, blocks, X = self._reference(cells, xi)
+        return (X, *self._moved(w, N, blocks))
 
     def points(self, w: np.ndarray, cells: np.ndarray, xi: np.ndarray):
         """Deformed positions (n, 2, 2) and rotations (n, 2) of the link end points."""
@@ -77,11 +104,10 @@ class CrossLinks:
         return X + u, theta
 
     def offsets(self, w: np.ndarray, cells: np.ndarray, xi: np.ndarray):
-        """x_b - x_a (n, 2), summed as (X_b - X_a) + (u_b - u_a): the reference part is the
-        same float at every state, so a link's gap is not buried in the round-off of its
-        positions; and the rotations (n, 2)."""
+        """x_b - x_a (n, 2; `_gap`) and the rotations (n, 2) of the link ends (cells, xi) for
+        the dofs w."""
         X, u, theta = self.interpolate(w, cells, xi)
-        return (X[:, 1] - X[:, 0]) + (u[:, 1] - u[:, 0]), theta
+        return _gap(X, u), theta
 
     def add(self, w: np.ndarray, cell_a: int, xi_a: float, cell_b: int, xi_b: float,
             segments: tuple[int, int]):
@@ -106,12 +132,14 @@ class CrossLinks:
         """Per link: gap r (n, 2), rotation mismatch s (n,), turned offset Rd0 (n, 2) and
         the derivatives G = dr/dq (n, 2, 18), c = ds/dq, p = dphi/dq (n, 18)."""
         n = len(self)
-        d, theta = self.offsets(w, self.cells, self.xi)
+        N, blocks, X, _ = self._links_fixed()
+        u, theta = self._moved(w, N, blocks)
+        d = _gap(X, u)
         phi = theta.mean(axis=1) - self.rest[:, 2]
         Rd0 = _rotate(phi, self.rest[:, :2])
         r = d - Rd0
         s = theta[:, 1] - theta[:, 0] - self.rest[:, 3]
-        N = p2_basis(self.xi).reshape(n, 6)                 # a's three nodes, then b's
+        N = N.reshape(n, 6)                                 # a's three nodes, then b's
         signed = N * np.repeat([-1.0, 1.0], 3)
         turn = np.stack([-Rd0[:, 1], Rd0[:, 0]], axis=-1)   # d(R d0)/dphi
         G = np.zeros((n, 2, 18))
@@ -141,7 +169,7 @@ class CrossLinks:
     def gradient(self, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(dofs, dE/dq) per link, (n, 18) each, Dirichlet dofs included (reactions)."""
         r, s, _, G, c, _ = self._kinematics(w)
-        return (self._dofs(self.cells),
+        return (self._links_fixed()[3],
                 self.k_u * np.einsum("nki,nk->ni", G, r) + self.k_t * c * s[:, None])
 
     def add_residual(self, x: PETSc.Vec, b: PETSc.Vec, lam: float = 0.0):
@@ -163,13 +191,10 @@ class CrossLinks:
              + self.k_t * np.einsum("ni,nj->nij", c, c)
              + self.k_u * np.einsum("n,ni,nj->nij", (r * Rd0).sum(axis=1), p, p))
         A.setOption(PETSc.Mat.Option.NEW_NONZERO_ALLOCATION_ERR, False)
-        for dofs, block in zip(self._dofs(self.cells), H):
-            free = self.free[dofs]
-            if free.all():
-                A.setValues(dofs, dofs, block, addv=PETSc.InsertMode.ADD_VALUES)
-            else:
-                A.setValues(dofs[free], dofs[free], block[np.ix_(free, free)],
-                            addv=PETSc.InsertMode.ADD_VALUES)
+        dofs = self._links_fixed()[3]
+        dofs = np.where(self.free[dofs], dofs, -1)   # PETSc skips negative rows and columns
+        # one block per link, added in link order (as one setValues per link would)
+        A.setValuesRCV(dofs, dofs, H, addv=PETSc.InsertMode.ADD_VALUES)
         A.assemble()
 
     def entries(self) -> tuple[np.ndarray, np.ndarray]:

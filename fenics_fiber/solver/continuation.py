@@ -26,7 +26,7 @@ from petsc4py import PETSc
 
 from fenics_fiber import compat
 from fenics_fiber.solver.events import handle_events
-from fenics_fiber.solver.problem import EquilibriumProblem
+from fenics_fiber.solver.problem import EquilibriumProblem, NonFiniteResidual
 from fenics_fiber.solver.proximal import proximal
 from fenics_fiber.solver.records import ContinuationError, State, Stats
 from fenics_fiber.solver.stability import TangentFactor
@@ -140,10 +140,16 @@ class Continuation:
         self.problem.lam = lam
         t0 = time.perf_counter()
         r0, j0 = self.problem.timing["residual"], self.problem.timing["jacobian"]
+        jacobians = self.problem.jacobians
+        self.problem.in_newton = True
         try:
             n, ok = self.newton.solve(self.w)
+        except NonFiniteResidual:       # diverged: the iterations it took, no more
+            n, ok = self.problem.jacobians - jacobians, False
         except RuntimeError:
             n, ok = self.opts.max_iterations, False
+        finally:
+            self.problem.in_newton = False
         self.stats.timing["newton"] += time.perf_counter() - t0
         self.stats.timing["newton.residual"] += self.problem.timing["residual"] - r0
         self.stats.timing["newton.jacobian"] += self.problem.timing["jacobian"] - j0

@@ -7,7 +7,13 @@ import time
 from typing import Protocol
 
 import dolfinx.fem.petsc
+import numpy as np
 from petsc4py import PETSc
+
+
+class NonFiniteResidual(RuntimeError):
+    """A Newton iterate whose residual is not finite: the solve cannot recover (every later
+    iterate is NaN), so it stops there instead of running out its iterations."""
 
 
 class EnergyTerm(Protocol):
@@ -52,6 +58,8 @@ class EquilibriumProblem(dolfinx.fem.petsc.NonlinearProblem):
         self.free_mask = None
         self.metric = None      # D as a vector (free dofs only)
         self._diagonal = None   # work vector for mu D
+        self.in_newton = False  # F raises NonFiniteResidual on a non-finite residual
+        self.jacobians = 0      # Jacobians assembled (one per Newton iteration)
 
     def F(self, x, b):
         """Residual at x into b (dolfinx's callback)."""
@@ -68,10 +76,13 @@ class EquilibriumProblem(dolfinx.fem.petsc.NonlinearProblem):
         for term in self.terms:
             term.add_residual(x, b, self.lam)
         self.timing["residual"] += time.perf_counter() - t0
+        if self.in_newton and not np.isfinite(b.norm()):     # b.norm(): the same on all ranks
+            raise NonFiniteResidual("non-finite residual")
 
     def J(self, x, A):
         """Jacobian at x into A (dolfinx's callback)."""
         t0 = time.perf_counter()
+        self.jacobians += 1
         super().J(x, A)
         for term in self.terms:
             term.add_jacobian(x, A, self.lam)

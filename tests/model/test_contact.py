@@ -118,3 +118,36 @@ def test_a_diverged_configuration_is_refused_not_sampled(scale):
     with pytest.raises(OverflowError, match="L_f long in all"):
         NearPairs(lambda p: np.ones(len(p), bool))(nodes, 0.02)
     NearPairs(lambda p: np.ones(len(p), bool))(random_cells(20, 5.0, seed=2), 0.02)   # fine
+
+
+def test_a_pair_gets_the_same_closest_points_alone_as_in_a_batch():
+    """The compiled iteration treats each pair on its own: the floats of a pair do not
+    depend on the other pairs of the call (a batched numpy iteration gave this by masks)."""
+    nodes = random_cells(120, 3.0, seed=7, bow=0.05)
+    pairs, xi = closest_samples(nodes, all_pairs(120), 0.05)
+    batch = closest_points(nodes[pairs[:, 0]], nodes[pairs[:, 1]], xi[:, 0], xi[:, 1])
+    assert len(pairs) >= 20
+    for k in range(0, len(pairs), 7):
+        i, j = pairs[k]
+        alone = closest_points(nodes[i:i + 1], nodes[j:j + 1], xi[k:k + 1, 0], xi[k:k + 1, 1])
+        assert all(a[0] == b[k] for a, b in zip(alone, batch))
+
+
+def test_closest_samples_are_the_first_least_of_every_sample_pair():
+    """The sample pair that starts the closest-point search, against every sample pair
+    compared in numpy: the least gap, and the first of equal ones (cell a's samples outer),
+    bit for bit."""
+    from fenics_fiber.model.contact import _samples
+    nodes = random_cells(80, 2.5, seed=3)
+    # two equal cells: their samples coincide pairwise (gap 0 at every i = j): the first wins
+    nodes[1] = nodes[0]
+    samples, first, counts = _samples(nodes)
+    pairs, xi = closest_samples(nodes, all_pairs(80), 0.05)
+    assert len(pairs) >= 10 and [0, 1] in pairs.tolist()
+    for (a, b), got in zip(pairs, xi):
+        pa = samples[first[a]:first[a] + counts[a]]
+        pb = samples[first[b]:first[b] + counts[b]]
+        gap = np.hypot(*(pb[None, :] - pa[:, None]).transpose(2, 0, 1))
+        ia, ib = np.unravel_index(np.argmin(gap), gap.shape)      # the first least
+        assert got[0] == ia / (counts[a] - 1) and got[1] == ib / (counts[b] - 1)
+    assert xi[pairs.tolist().index([0, 1])].tolist() == [0.0, 0.0]

@@ -3,8 +3,12 @@ import json
 import subprocess
 import sys
 
+import numpy as np
 from conftest import ROOT, SCENES
 
+from fenics_fiber import load_scene
+from fenics_fiber.model.beam_scene import BeamModel
+from fenics_fiber.solver.continuation import Continuation
 from fenics_fiber.verification import elastica
 
 
@@ -43,3 +47,20 @@ def test_failure_names_load_level_and_keeps_converged_states(tmp_path):
     assert all(s["certified"] for s in doc["states"])
     assert doc["stable"] is False or doc["states"][-1]["load"] < 1.0
 
+
+
+def test_a_solve_that_turns_non_finite_stops_at_once():
+    """A Newton solve whose residual is not finite cannot recover (every later iterate is
+    NaN): it stops there, failed, having counted only the iterations it took, and the next
+    solve from a finite state converges as before."""
+    s = load_scene(SCENES / "cantilever.toml", ["output.xdmf=false"])
+    model = BeamModel(s)
+    cont = Continuation(model.forms, model.bcs, model.set_load, model.f_ref, s.solver,
+                        model.mesh.comm)
+    start = cont.x.array.copy()
+    cont.x.array[5] = np.nan
+    assert cont.solve_at(0.1) == (False, 0)
+    assert cont.stats.newton_iterations == 0 and cont.stats.failed_solves == 1
+    cont.x.array[:] = start
+    ok, n = cont.solve_at(0.1)
+    assert ok and 0 < n < s.solver.max_iterations and cont.stats.newton_iterations == n

@@ -1,0 +1,150 @@
+"""The contact search's inner loops, compiled (numba; model/contact.py calls them): the
+closest pair of samples of cell pairs, and the closest points of pairs of quadratic curves
+by up to `iterations` projected Newton iterations with backtracking on 1/2 |x_b - x_a|^2
+over [0, 1]^2.
+
+Each curve is given by the six coordinates of its nodes: x0, y0 (vertex 0), x1, y1 (vertex
+1), xm, ym (midpoint); x(xi) = N0 x0 + N1 x1 + Nm xm with the P2 basis. The arithmetic is
+written out in a fixed order and compiled without fast-math, so every pair gets the same
+floats as a numpy version of the same expressions: results do not depend on the batch a
+pair is in. Division by zero gives inf or NaN as in numpy (error_model "numpy").
+"""
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+BACKTRACKS = 5      # halvings of a step that does not decrease the distance
+
+_jit = numba.njit(cache=True, error_model="numpy")
+
+
+@_jit
+def _unit(x):
+    """x clipped to [0, 1]; NaN kept, -0 made +0."""
+    if x != x:
+        return x
+    if x <= 0.0:
+        return 0.0
+    if x >= 1.0:
+        return 1.0
+    return x
+
+
+@_jit
+def _point(c, xi):
+    n0, n1, nm = (1 - xi) * (1 - 2 * xi), xi * (2 * xi - 1), 4 * xi * (1 - xi)
+    return n0 * c[0] + n1 * c[2] + nm * c[4], n0 * c[1] + n1 * c[3] + nm * c[5]
+
+
+@_jit
+def _distance2(a, b, sa, sb):
+    xa, ya = _point(a, sa)
+    xb, yb = _point(b, sb)
+    dx, dy = xb - xa, yb - ya
+    return dx * dx + dy * dy
+
+
+@_jit
+def _tangent(c, xi):
+    d0, d1, dm = 4 * xi - 3, 4 * xi - 1, 4 - 8 * xi
+    return d0 * c[0] + d1 * c[2] + dm * c[4], d0 * c[1] + d1 * c[3] + dm * c[5]
+
+
+@_jit
+def _box_step(sa, sb, g0, g1, haa, hbb, hab):
+    """The step (da, db) to the minimiser over [0, 1]^2 of the convex quadratic model
+    g . d + d . H d / 2 from (sa, sb): the Newton point if it lies inside, else the best
+    minimiser along an edge (clipped to it; the first of equal ones)."""
+    det = haa * hbb - hab * hab
+    best_a, best_b = -(hbb * g0 - hab * g1) / det, -(haa * g1 - hab * g0) / det
+    inside = (sa + best_a >= 0) and (sa + best_a <= 1) and (sb + best_b >= 0) and \
+        (sb + best_b <= 1)
+    value = 0.5 * (g0 * best_a + g1 * best_b) if inside else np.inf
+    for edge in (0.0, 1.0):
+        da, db = edge - sa, edge - sb             # a on the edge and b free, then b on it
+        for side in range(2):
+            if side == 0:
+                d0, d1 = da, _unit(sb - (g1 + hab * da) / hbb) - sb
+            else:
+                d0, d1 = _unit(sa - (g0 + hab * db) / haa) - sa, db
+            q = (g0 * d0 + g1 * d1) + 0.5 * (haa * (d0 * d0) + 2 * hab * d0 * d1
+                                             + hbb * (d1 * d1))
+            if q < value:
+                best_a, best_b, value = d0, d1, q
+    return best_a, best_b
+
+
+@_jit
+def _newton_step(a, b, sa, sb, f):
+    """One projected Newton iteration with backtracking: the new (sa, sb, f)."""
+    xa, ya = _point(a, sa)
+    xb, yb = _point(b, sb)
+    tax, tay = _tangent(a, sa)
+    tbx, tby = _tangent(b, sb)
+    aax, aay = 4.0 * a[0] + 4.0 * a[2] + -8.0 * a[4], 4.0 * a[1] + 4.0 * a[3] + -8.0 * a[5]
+    abx, aby = 4.0 * b[0] + 4.0 * b[2] + -8.0 * b[4], 4.0 * b[1] + 4.0 * b[3] + -8.0 * b[5]
+    dx, dy = xb - xa, yb - ya
+    g0, g1 = -(dx * tax + dy * tay), dx * tbx + dy * tby
+    tata, tbtb = tax * tax + tay * tay, tbx * tbx + tby * tby
+    haa, hbb = tata - (dx * aax + dy * aay), tbtb + (dx * abx + dy * aby)
+    hab = -(tax * tbx + tay * tby)
+    if not ((haa > 0) and (haa * hbb - hab * hab > 0)):     # not convex: Gauss-Newton
+        haa, hbb = tata, tbtb
+    damp = 1e-9 * (haa + hbb) + 1e-300
+    step_a, step_b = _box_step(sa, sb, g0, g1, haa + damp, hbb + damp, hab)
+    scale = 1.0
+    trial_a, trial_b, f_new = sa, sb, f
+    for _ in range(BACKTRACKS):
+        trial_a, trial_b = _unit(sa + scale * step_a), _unit(sb + scale * step_b)
+        f_new = _distance2(a, b, trial_a, trial_b)
+        if not f_new > f:
+            break
+        scale = 0.5 * scale
+    if f_new <= f:
+        return trial_a, trial_b, f_new
+    return sa, sb, f
+
+
+@_jit
+def closest_pairs(ca, cb, sa, sb, iterations):
+    """(f, sa, sb): the squared distance |x_b - x_a|^2 and the parameters of the
+    closest points of the curves with node coordinates ca, cb (k, 6), from the starts
+    sa, sb (k,). A pair that an iteration leaves unchanged has converged and stops."""
+    k = ca.shape[0]
+    f_out, sa_out, sb_out = np.empty(k), np.empty(k), np.empty(k)
+    for i in range(k):
+        a, b = ca[i], cb[i]
+        s, t = sa[i], sb[i]
+        f = _distance2(a, b, s, t)
+        for _ in range(iterations):
+            s2, t2, f2 = _newton_step(a, b, s, t, f)
+            moved = (s2 != s) or (t2 != t) or (f2 != f)
+            s, t, f = s2, t2, f2
+            if not moved:
+                break
+        f_out[i], sa_out[i], sb_out[i] = f, s, t
+    return f_out, sa_out, sb_out
+
+
+@_jit
+def least_sample_gaps(samples, first, counts, cells_a, cells_b):
+    """(gap, ia, ib) per cell pair (cells_a[p], cells_b[p]): the least distance of their
+    samples (positions (n, 2); cell c's are first[c] ... first[c] + counts[c] - 1) and the
+    indices of the first pair of samples at it, cell a's samples outer."""
+    k = cells_a.shape[0]
+    gap = np.empty(k)
+    ia, ib = np.empty(k, np.int64), np.empty(k, np.int64)
+    for p in range(k):
+        fa, fb = first[cells_a[p]], first[cells_b[p]]
+        best, bi, bj = np.inf, 0, 0
+        for i in range(counts[cells_a[p]]):
+            xa, ya = samples[fa + i, 0], samples[fa + i, 1]
+            for j in range(counts[cells_b[p]]):
+                g = math.hypot(samples[fb + j, 0] - xa, samples[fb + j, 1] - ya)
+                if g < best:
+                    best, bi, bj = g, i, j
+        gap[p], ia[p], ib[p] = best, bi, bj
+    return gap, ia, ib
