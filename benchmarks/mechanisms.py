@@ -14,7 +14,8 @@ events, event-location solves, and the split of the time, each an inclusive shar
   (everywhere: Newton, certificate, eigen solver);
 - certificate, eigen: the certificate (stats.timing) and SLEPc's EPSSolve within it;
 - events: the event hook (stats.timing), with its location solves; contact: cProfile's
-  closest-point search (model/contact.py) anywhere.
+  contact search anywhere (model/link_events.py: the candidate pairs and their closest
+  points).
 Ratios are against the elastic case of the same networks, measured in this one run.
 
 Usage: python benchmarks/mechanisms.py [--out out/bench] [--seeds 1,2,3] [--size 10]
@@ -101,7 +102,8 @@ def profiled_run(scene_sets: list[str], out: Path) -> dict:
         "jacobian": timing["newton.jacobian"], "hooks": hooks,
         "factor": sum(perf(e) for e in FACTOR_EVENTS), "solve": perf("MatSolve"),
         "certificate": timing["certificate"], "eigen": perf("EPSSolve"),
-        "events_s": timing["events"], "contact": inclusive("model/contact.py", "closest_points"),
+        "events_s": timing["events"], "contact": sum(inclusive("model/link_events.py", name)
+                                                for name in ("_candidate_pairs", "_closest")),
     }
 
 
