@@ -78,14 +78,20 @@ def _box_step(sa, sb, g0, g1, haa, hbb, hab):
 
 
 @_jit
-def _newton_step(a, b, sa, sb, f):
-    """One projected Newton iteration with backtracking: the new (sa, sb, f)."""
+def _curvature(c):
+    """Second derivative (x, y) in xi (constant along a quadratic)."""
+    return 4.0 * c[0] + 4.0 * c[2] + -8.0 * c[4], 4.0 * c[1] + 4.0 * c[3] + -8.0 * c[5]
+
+
+@_jit
+def _newton_step(a, b, aa, ab, sa, sb, f):
+    """One projected Newton iteration with backtracking (aa, ab: the curves' second
+    derivatives): the new (sa, sb, f)."""
     xa, ya = _point(a, sa)
     xb, yb = _point(b, sb)
     tax, tay = _tangent(a, sa)
     tbx, tby = _tangent(b, sb)
-    aax, aay = 4.0 * a[0] + 4.0 * a[2] + -8.0 * a[4], 4.0 * a[1] + 4.0 * a[3] + -8.0 * a[5]
-    abx, aby = 4.0 * b[0] + 4.0 * b[2] + -8.0 * b[4], 4.0 * b[1] + 4.0 * b[3] + -8.0 * b[5]
+    (aax, aay), (abx, aby) = aa, ab
     dx, dy = xb - xa, yb - ya
     g0, g1 = -(dx * tax + dy * tay), dx * tbx + dy * tby
     tata, tbtb = tax * tax + tay * tay, tbx * tbx + tby * tby
@@ -117,10 +123,11 @@ def closest_pairs(ca, cb, sa, sb, iterations):
     f_out, sa_out, sb_out = np.empty(k), np.empty(k), np.empty(k)
     for i in range(k):
         a, b = ca[i], cb[i]
+        aa, ab = _curvature(a), _curvature(b)
         s, t = sa[i], sb[i]
         f = _distance2(a, b, s, t)
         for _ in range(iterations):
-            s2, t2, f2 = _newton_step(a, b, s, t, f)
+            s2, t2, f2 = _newton_step(a, b, aa, ab, s, t, f)
             moved = (s2 != s) or (t2 != t) or (f2 != f)
             s, t, f = s2, t2, f2
             if not moved:

@@ -53,7 +53,7 @@ class CrossLinks:
 
     def reset(self):
         """No links (the virgin matrix)."""
-        self._fixed_for = None
+        self._fixed_for = (None, None)
         self.cells = np.zeros((0, 2), dtype=np.int64)
         self.xi = np.zeros((0, 2))
         self.rest = np.zeros((0, 4))          # d0_x, d0_y, phi0, dtheta0
@@ -86,8 +86,7 @@ class CrossLinks:
         """(N, blocks, X, dofs) of the current links' ends (`_reference`, `_dofs`), computed
         once per set of links (the arrays are replaced, never changed in place, when links
         form, break or are restored)."""
-        if self._fixed_for is None or self._fixed_for[0] is not self.cells or \
-                self._fixed_for[1] is not self.xi:
+        if self._fixed_for[0] is not self.cells or self._fixed_for[1] is not self.xi:
             self._fixed = (*self._reference(self.cells, self.xi), self._dofs(self.cells))
             self._fixed_for = (self.cells, self.xi)
         return self._fixed
@@ -199,7 +198,7 @@ class CrossLinks:
 
     def entries(self) -> tuple[np.ndarray, np.ndarray]:
         """(rows, cols) of the entries add_jacobian adds: each link's free dofs, pairwise."""
-        dofs = self._dofs(self.cells)
+        dofs = self._links_fixed()[3]
         rows = np.repeat(dofs, 18, axis=1).ravel()
         cols = np.tile(dofs, (1, 18)).ravel()
         keep = self.free[rows] & self.free[cols]
@@ -207,7 +206,7 @@ class CrossLinks:
 
     def penalised_dofs(self) -> np.ndarray:
         """The dofs of the linked cells."""
-        return self._dofs(self.cells).ravel()
+        return self._links_fixed()[3].ravel()
 
     def pattern(self) -> bytes:
         """The linked cell pairs: the entries the links add to the Jacobian."""
