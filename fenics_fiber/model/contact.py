@@ -142,18 +142,6 @@ class NearPairs:
 
 def segments_distance(A0, A1, B0, B1) -> np.ndarray:
     """Distance of pairs of straight 2D segments (arrays (n, 2)): 0 if they cross, else the
-    nearest of the four endpoint-to-segment distances."""
-    def point_segment(P, A, B):
-        d = B - A
-        t = np.clip(np.einsum("nk,nk->n", P - A, d)
-                    / np.maximum(np.einsum("nk,nk->n", d, d), 1e-300), 0.0, 1.0)
-        return np.hypot(*(A + t[:, None] * d - P).T)
-    da, db, w = A1 - A0, B1 - B0, B0 - A0
-    cross = da[:, 0] * db[:, 1] - da[:, 1] * db[:, 0]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        s = (w[:, 0] * db[:, 1] - w[:, 1] * db[:, 0]) / cross
-        t = (w[:, 0] * da[:, 1] - w[:, 1] * da[:, 0]) / cross
-    crossing = (cross != 0) & (s >= 0) & (s <= 1) & (t >= 0) & (t <= 1)
-    d = np.min([point_segment(A0, B0, B1), point_segment(A1, B0, B1),
-                point_segment(B0, A0, A1), point_segment(B1, A0, A1)], axis=0)
-    return np.where(crossing, 0.0, d)
+    nearest of the four endpoint-to-segment distances (compiled: model/contact_kernels.py)."""
+    from fenics_fiber.model.contact_kernels import segment_distances
+    return segment_distances(*(np.ascontiguousarray(P, dtype=float) for P in (A0, A1, B0, B1)))

@@ -1,7 +1,7 @@
 """The contact search's inner loops, compiled (numba; model/contact.py calls them): the
-closest pair of samples of cell pairs, and the closest points of pairs of quadratic curves
-by up to `iterations` projected Newton iterations with backtracking on 1/2 |x_b - x_a|^2
-over [0, 1]^2.
+distance of pairs of straight segments, the closest pair of samples of cell pairs, and the
+closest points of pairs of quadratic curves by up to `iterations` projected Newton
+iterations with backtracking on 1/2 |x_b - x_a|^2 over [0, 1]^2.
 
 Each curve is given by the six coordinates of its nodes: x0, y0 (vertex 0), x1, y1 (vertex
 1), xm, ym (midpoint); x(xi) = N0 x0 + N1 x1 + Nm xm with the P2 basis. The arithmetic is
@@ -155,3 +155,52 @@ def least_sample_gaps(samples, first, counts, cells_a, cells_b):
                     best, bi, bj = g, i, j
         gap[p], ia[p], ib[p] = best, bi, bj
     return gap, ia, ib
+
+
+@_jit
+def _lesser(a, b):
+    """min(a, b) as numpy's minimum: NaN if either is."""
+    if a != a:
+        return a
+    if b != b or b < a:
+        return b
+    return a
+
+
+@_jit
+def _point_segment(px, py, ax, ay, bx, by):
+    """Distance of point P to segment AB (t clipped to [0, 1]; NaN kept)."""
+    dx, dy = bx - ax, by - ay
+    dd = dx * dx + dy * dy
+    if not dd != dd and dd < 1e-300:
+        dd = 1e-300
+    t = ((px - ax) * dx + (py - ay) * dy) / dd
+    if t < 0.0:
+        t = 0.0
+    elif t > 1.0:
+        t = 1.0
+    return math.hypot(ax + t * dx - px, ay + t * dy - py)
+
+
+@_jit
+def segment_distances(a0, a1, b0, b1):
+    """Distance of each pair of straight 2D segments A0A1, B0B1 (arrays (n, 2)): 0 if they
+    cross, else the nearest of the four endpoint-to-segment distances."""
+    n = a0.shape[0]
+    out = np.empty(n)
+    for i in range(n):
+        a0x, a0y, a1x, a1y = a0[i, 0], a0[i, 1], a1[i, 0], a1[i, 1]
+        b0x, b0y, b1x, b1y = b0[i, 0], b0[i, 1], b1[i, 0], b1[i, 1]
+        dax, day, dbx, dby = a1x - a0x, a1y - a0y, b1x - b0x, b1y - b0y
+        wx, wy = b0x - a0x, b0y - a0y
+        cross = dax * dby - day * dbx
+        s = (wx * dby - wy * dbx) / cross
+        t = (wx * day - wy * dax) / cross
+        if cross != 0 and s >= 0 and s <= 1 and t >= 0 and t <= 1:
+            out[i] = 0.0
+            continue
+        d = _point_segment(a0x, a0y, b0x, b0y, b1x, b1y)
+        d = _lesser(d, _point_segment(a1x, a1y, b0x, b0y, b1x, b1y))
+        d = _lesser(d, _point_segment(b0x, b0y, a0x, a0y, a1x, a1y))
+        out[i] = _lesser(d, _point_segment(b1x, b1y, a0x, a0y, a1x, a1y))
+    return out

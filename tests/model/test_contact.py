@@ -11,6 +11,7 @@ from fenics_fiber.model.contact import (
     closest_samples,
     curve_point,
     distance_bound,
+    segments_distance,
 )
 
 
@@ -151,3 +152,40 @@ def test_closest_samples_are_the_first_least_of_every_sample_pair():
         ia, ib = np.unravel_index(np.argmin(gap), gap.shape)      # the first least
         assert got[0] == ia / (counts[a] - 1) and got[1] == ib / (counts[b] - 1)
     assert xi[pairs.tolist().index([0, 1])].tolist() == [0.0, 0.0]
+
+
+def test_segments_distance_of_hand_computed_pairs():
+    """Crossing, parallel, collinear, touching, point-like and non-finite segment pairs."""
+    A0 = np.array([[0, 0], [0, 0], [0, 0], [0, 0], [1, 1], [0, 0], [np.nan, 0]], float)
+    A1 = np.array([[2, 2], [2, 0], [1, 0], [1, 0], [1, 1], [1, 0], [1, 0]], float)
+    B0 = np.array([[0, 2], [0, 1], [3, 0], [1, 0], [4, 5], [0.5, -2], [0, 1]], float)
+    B1 = np.array([[2, 0], [2, 1], [5, 0], [1, 3], [4, 5], [0.5, -1], [1, 1]], float)
+    got = segments_distance(A0, A1, B0, B1)
+    assert got[:6].tolist() == [0.0, 1.0, 2.0, 0.0, 5.0, 1.0]
+    assert np.isnan(got[6])
+
+
+def test_segments_distance_equals_its_numpy_form_bit_for_bit():
+    """The compiled distance against the same expressions in numpy, on random and degenerate
+    pairs (zero length, shared ends, collinear)."""
+    def point_segment(P, A, B):
+        d = B - A
+        t = np.clip(np.einsum("nk,nk->n", P - A, d)
+                    / np.maximum(np.einsum("nk,nk->n", d, d), 1e-300), 0.0, 1.0)
+        return np.hypot(*(A + t[:, None] * d - P).T)
+    rng = np.random.default_rng(5)
+    A0, A1, B0, B1 = (rng.normal(size=(400, 2)) * rng.choice([1e-3, 1.0, 10.0], (400, 1))
+                      for _ in range(4))
+    A1[:20], B1[20:40], B0[40:60] = A0[:20], B0[20:40], A0[40:60]
+    A1[60:80], B0[60:80], B1[60:80] = 2 * A0[60:80], -A0[60:80], 3 * A0[60:80]
+    da, db, w = A1 - A0, B1 - B0, B0 - A0
+    cross = da[:, 0] * db[:, 1] - da[:, 1] * db[:, 0]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        s = (w[:, 0] * db[:, 1] - w[:, 1] * db[:, 0]) / cross
+        t = (w[:, 0] * da[:, 1] - w[:, 1] * da[:, 0]) / cross
+    crossing = (cross != 0) & (s >= 0) & (s <= 1) & (t >= 0) & (t <= 1)
+    d = np.min([point_segment(A0, B0, B1), point_segment(A1, B0, B1),
+                point_segment(B0, A0, A1), point_segment(B1, A0, A1)], axis=0)
+    expected = np.where(crossing, 0.0, d)
+    assert 0 < crossing.sum() < 400
+    assert np.array_equal(segments_distance(A0, A1, B0, B1), expected)
