@@ -3,8 +3,9 @@ formation, rupture, plastic updates) act on a continuation path.
 
 After each converged step the continuation asks its hook how far the new state is past the
 hook's criterion (`excess`, > 0: an event is due). If it is, the first load at which the
-criterion is exceeded is located between the last accepted load and the new one (safeguarded
-regula falsi on the excess; each trial re-solved from the bracket's lower state), the hook
+criterion is exceeded is located between the last accepted load and the new one (inverse
+quadratic interpolation of the excess with Brent's safeguards; each trial re-solved from the
+bracket's lower state), the hook
 changes the model there
 (`apply`), the state is re-solved at the same load, and this repeats while the criterion is
 still exceeded (at most MAX_EVENTS_PER_LOAD times). The re-solved state is certified like any
@@ -43,12 +44,28 @@ class EventHook(Protocol):
         the fraction of the way where it is (an event the end states do not show)."""
 
 
-def _trial(lo: float, hi: float, f_lo: float, f_hi: float, bisect: bool) -> float:
-    """The next trial load: regula falsi on the excess (f_lo <= 0 < f_hi), or the midpoint."""
+def _trial(lo: float, hi: float, f_lo: float, f_hi: float, third, tol: float,
+           bisect: bool) -> float:
+    """The next trial load in the bracket lo (f_lo <= 0) .. hi (f_hi > 0), either direction:
+    inverse quadratic interpolation of the excess through the ends and `third` (lam, f: the
+    end the last trial replaced) where their excesses differ, else the secant of the ends;
+    the midpoint when that falls outside the bracket or `bisect`. A trial is kept at least
+    tol / 2 inside the bracket, so that an estimate within tol of the root closes it."""
+    width = hi - lo
     if bisect or not f_hi > f_lo:
-        return 0.5 * (lo + hi)
-    t = min(max(f_lo / (f_lo - f_hi), 0.01), 0.99)
-    return lo + t * (hi - lo)
+        return lo + 0.5 * width
+    t = f_lo / (f_lo - f_hi)                       # the secant, in (0, 1)
+    if third is not None:
+        c, f_c = third
+        if f_c != f_lo and f_c != f_hi:
+            x = (lo * f_hi * f_c / ((f_lo - f_hi) * (f_lo - f_c))
+                 + hi * f_lo * f_c / ((f_hi - f_lo) * (f_hi - f_c))
+                 + c * f_lo * f_hi / ((f_c - f_lo) * (f_c - f_hi)))
+            t = (x - lo) / width
+    if not 0.0 <= t <= 1.0:                        # outside, or not a number
+        return lo + 0.5 * width
+    margin = min(0.5 * tol / abs(width), 0.5)
+    return lo + min(max(t, margin), 1.0 - margin) * width
 
 
 def locate(cont, hook: EventHook, lam_a: float, x_a, lam_b: float) -> float | None:
@@ -57,11 +74,10 @@ def locate(cont, hook: EventHook, lam_a: float, x_a, lam_b: float) -> float | No
     Leaves cont at the converged state of the returned load. None (cont back at lam_b's
     state) when a trial found no equilibrium.
 
-    The Illinois variant of regula falsi on the excess (the retained end's excess is halved
-    when the same end moves twice), with a midpoint step whenever a trial shrank the bracket
-    by less than half, or found no equilibrium: superlinear where the excess is smooth, never
-    slower than bisection by more than a factor 2. A midpoint without an equilibrium ends
-    the search (None)."""
+    Brent's safeguards on the excess (_trial): interpolation while every two trials at
+    least halve the bracket, else a midpoint; a midpoint also after a trial that found no
+    equilibrium, and a midpoint without one ends the search (None). Each trial is re-solved
+    from the bracket's lower state."""
     lo, hi = lam_a, lam_b
     x_lo, x_hi = x_a.copy(), cont.x.array.copy()
     x_b = x_hi.copy()
@@ -69,10 +85,9 @@ def locate(cont, hook: EventHook, lam_a: float, x_a, lam_b: float) -> float | No
     cont.x.array[:] = x_lo
     f_lo = min(hook.excess(cont), 0.0)
     tol = hook.tolerance * max(abs(lam_a), abs(lam_b))
-    side, bisect = 0, False
+    third, widths, bisect = None, [abs(hi - lo)], False
     while abs(hi - lo) > tol:
-        width = abs(hi - lo)
-        mid = _trial(lo, hi, f_lo, f_hi, bisect)
+        mid = _trial(lo, hi, f_lo, f_hi, third, tol, bisect)
         cont.x.array[:] = x_lo
         ok, _ = cont.solve_at(mid)
         if not ok and not bisect:          # a far trial: the midpoint is nearer x_lo
@@ -85,14 +100,13 @@ def locate(cont, hook: EventHook, lam_a: float, x_a, lam_b: float) -> float | No
             return None
         f = hook.excess(cont)
         if f > 0:
+            third = (hi, f_hi)
             hi, x_hi, f_hi = mid, cont.x.array.copy(), f
-            f_lo *= 0.5 if side == 1 else 1.0
-            side = 1
         else:
+            third = (lo, f_lo)
             lo, x_lo, f_lo = mid, cont.x.array.copy(), f
-            f_hi *= 0.5 if side == -1 else 1.0
-            side = -1
-        bisect = not bisect and abs(hi - lo) > 0.5 * width
+        widths.append(abs(hi - lo))
+        bisect = len(widths) > 2 and widths[-1] > 0.5 * widths[-3]
     cont.x.array[:] = x_hi
     cont.set_load(hi)
     cont.problem.lam = hi

@@ -1,11 +1,13 @@
 """The event hook between converged steps, on a linear Timoshenko cantilever whose tip
 deflection is known exactly: u_tip = lam P (L^3/3EI + L/GA)."""
+import numpy as np
 import pytest
 from conftest import SCENES
 
 from fenics_fiber import load_scene
 from fenics_fiber.model.beam_scene import BeamModel
 from fenics_fiber.solver.continuation import Continuation
+from fenics_fiber.solver.events import locate
 from fenics_fiber.verification.elastica import timoshenko_tip_deflection
 
 EI, GA = 1e-2, 0.05
@@ -78,3 +80,50 @@ def test_several_thresholds_fire_in_order():
 def test_no_hook_no_event():
     cont, _ = cantilever(lambda m: None)
     assert not [s for s in cont.states if s.how == "event"]
+
+
+class _ScalarPath:
+    """A stand-in continuation whose state is its load: solve_at(lam) always converges, to
+    x = [lam]; counts the solves."""
+
+    def __init__(self, lam):
+        self.x = type("X", (), {"array": np.array([lam], float)})()
+        self.problem = type("P", (), {"lam": lam})()
+        self.solves = 0
+
+    def solve_at(self, lam):
+        self.solves += 1
+        self.x.array[:] = lam
+        return True, 1
+
+    def set_load(self, lam):
+        pass
+
+
+class _Excess:
+    tolerance = 1e-6
+
+    def __init__(self, f):
+        self.f = f
+
+    def excess(self, cont):
+        return self.f(cont.x.array[0])
+
+
+@pytest.mark.parametrize("name, f, root, most", [
+    ("linear", lambda lam: 3.0 * (lam - 0.3), 0.3, 3),
+    ("smooth", lambda lam: np.exp(8 * lam) - np.exp(8 * 0.37), 0.37, 8),
+    # a contact that closes fast late in the step: flat, then steep
+    ("kinked", lambda lam: max(-0.02, 40 * (lam - 0.45)), 0.45, 2 * 20)])
+def test_location_closes_the_bracket_in_few_solves(name, f, root, most):
+    """The located load is exceeded and within the tolerance of the root; few solves where
+    the excess is smooth (bisection needs 20 here), never more than twice bisection's where
+    it is not. Also with the load decreasing (a recovery)."""
+    for lam_a, lam_b in ((0.0, 0.5), (0.5, 0.0)):
+        g = f if lam_a < lam_b else (lambda lam, f=f: f(0.5 - lam))
+        r = root if lam_a < lam_b else 0.5 - root
+        cont = _ScalarPath(lam_b)
+        load = locate(cont, _Excess(g), lam_a, np.array([lam_a]), lam_b)
+        tol = 1e-6 * 0.5
+        assert g(load) > 0 and abs(load - r) <= tol and cont.x.array[0] == load, name
+        assert cont.solves <= most, (name, cont.solves)
