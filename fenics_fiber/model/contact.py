@@ -22,6 +22,9 @@ MAX_SAMPLES = 20_000_000   # samples, or pairs of samples compared, of one searc
                            # paper's 60 L_f network with formation (4.7e5 measured at 40 L_f):
                            # beyond any network the budget admits (a diverged iterate)
 BASIS_BOUND = 1.25    # max over xi of sum_i |N_i(xi)|: a curve point moves <= this x its nodes
+SKIN = 4 * SPACING    # L_f: NearPairs' margin. Any skin gives the same pairs; 0.4 against 0.2
+                      # rebuilds 58 against 177 times in a formation run (10 L_f, seed 2),
+                      # each rebuild a KD-tree search, for ~1.5x longer lists
 
 
 def p2_basis(xi: np.ndarray) -> np.ndarray:
@@ -115,7 +118,7 @@ class NearPairs:
     of the eligible pairs within reach + skin at the positions it was built at, valid while
     reach + SPACING + 2 BASIS_BOUND max|node motion| <= that reach + skin (L_f)."""
 
-    def __init__(self, eligible, skin: float = 2 * SPACING):
+    def __init__(self, eligible, skin: float = SKIN):
         """eligible: (k, 2) cell pairs -> bool mask of those that may ever be candidates."""
         self.eligible, self.skin = eligible, skin
         self.nodes = self.pairs = None

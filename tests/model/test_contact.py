@@ -94,7 +94,9 @@ def test_closest_points_of_parallel_and_curved_cells():
 def test_near_pairs_equal_a_new_search_as_cells_move():
     nodes = random_cells(300, 5.0, seed=5)
     every = all_pairs(300)
-    near = NearPairs(lambda p: p[:, 0] % 3 != 2)        # some pairs never eligible
+    # some pairs never eligible; a skin smaller than the default, so that the moves below
+    # outgrow it now and then
+    near = NearPairs(lambda p: p[:, 0] % 3 != 2, skin=2 * SPACING)
     rng = np.random.default_rng(1)
     moved = nodes.copy()
     for step in range(12):
