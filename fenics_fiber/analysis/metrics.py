@@ -19,6 +19,7 @@ DR = 0.5                  # L_f: bin width
 SAMPLE_SPACING = 0.05     # L_f: largest spacing of the material points along a fiber
 BANDWIDTH = 0.25          # L_f: Gaussian kernel of the density estimate
 KERNEL_CUT = 5.0          # bandwidths: the kernel is zero beyond
+KDE_CHUNK = 4096          # density probe points per neighbour search
 GRID = 64                 # points per side of the heterogeneity grid
 
 
@@ -158,12 +159,18 @@ def kde_density(points: np.ndarray, weights: np.ndarray, at: np.ndarray,
                 bandwidth: float = BANDWIDTH) -> np.ndarray:
     """Gaussian kernel estimate of the fiber length per area (L_f / L_f^2) at `at`: each point
     carries its reference length `weights`; the kernel is cut at KERNEL_CUT bandwidths and
-    rescaled to unit mass."""
-    tree, probe = cKDTree(points), cKDTree(at)
-    pairs = probe.sparse_distance_matrix(tree, KERNEL_CUT * bandwidth, output_type="coo_matrix")
-    k = np.exp(-0.5 * (pairs.data / bandwidth) ** 2) / (
-        2 * np.pi * bandwidth ** 2 * -np.expm1(-0.5 * KERNEL_CUT ** 2))
-    return np.bincount(pairs.row, weights=k * weights[pairs.col], minlength=len(at))
+    rescaled to unit mass. The points of `at` are taken KDE_CHUNK at a time: the pairs within
+    the cut of a dense contracted network ran to ~6 GB at once."""
+    tree = cKDTree(points)
+    scale = 2 * np.pi * bandwidth ** 2 * -np.expm1(-0.5 * KERNEL_CUT ** 2)
+    rho = np.zeros(len(at))
+    for start in range(0, len(at), KDE_CHUNK):
+        pairs = cKDTree(at[start:start + KDE_CHUNK]).sparse_distance_matrix(
+            tree, KERNEL_CUT * bandwidth, output_type="ndarray")
+        k = np.exp(-0.5 * (pairs["v"] / bandwidth) ** 2) / scale
+        rho[start:start + KDE_CHUNK] = np.bincount(pairs["i"], weights=k * weights[pairs["j"]],
+                                                   minlength=len(at[start:start + KDE_CHUNK]))
+    return rho
 
 
 def heterogeneity(points: np.ndarray, u: np.ndarray, inside, box, n: int = GRID) -> float:

@@ -117,6 +117,25 @@ def test_density_of_a_uniform_dilation():
     assert rho / rho_ref == pytest.approx(1 / lam ** 2, rel=1e-6)
 
 
+def test_density_does_not_depend_on_the_chunks(monkeypatch):
+    """The probe points taken a few at a time give the values of all at once (to the
+    round-off of the order of the sums), and the Gaussian sum of a brute force over every
+    point within the cut."""
+    rng = np.random.default_rng(4)
+    X = rng.uniform(-1, 1, (3000, 2))
+    w = rng.uniform(0.5, 1.5, len(X))
+    probe = rng.uniform(-0.8, 0.8, (500, 2))
+    whole = m.kde_density(X, w, probe)
+    monkeypatch.setattr(m, "KDE_CHUNK", 37)
+    assert m.kde_density(X, w, probe) == pytest.approx(whole, rel=1e-13)
+    d = np.hypot(*(probe[:, None, :] - X[None, :, :]).transpose(2, 0, 1))
+    h = m.BANDWIDTH
+    kernel = np.where(d <= m.KERNEL_CUT * h, np.exp(-0.5 * (d / h) ** 2), 0.0) / (
+        2 * np.pi * h ** 2 * (1 - np.exp(-0.5 * m.KERNEL_CUT ** 2)))
+    assert whole == pytest.approx(kernel @ w, rel=1e-12)
+    assert whole.min() > 0
+
+
 def test_heterogeneity_of_a_single_mode_and_a_rigid_shift():
     rng = np.random.default_rng(2)
     pts = rng.uniform(-1, 1, (20000, 2))
