@@ -4,9 +4,10 @@ formation, rupture, plastic updates) act on a continuation path.
 After each converged step the continuation asks its hook how far the new state is past the
 hook's criterion (`excess`, > 0: an event is due). If it is, the first load at which the
 criterion is exceeded is located between the last accepted load and the new one (inverse
-quadratic interpolation of the excess with Brent's safeguards; each trial solved from the
-straight line between the bracket's states), the hook changes the model there (`apply`),
-the state is re-solved at the same load, and this repeats while the criterion is
+quadratic interpolation of the excess with Brent's safeguards; each trial re-solved from the
+bracket's lower state), the hook
+changes the model there
+(`apply`), the state is re-solved at the same load, and this repeats while the criterion is
 still exceeded (at most MAX_EVENTS_PER_LOAD times). The re-solved state is certified like any
 other (`how` = "event") and every event is listed in the solver's events.
 
@@ -76,8 +77,7 @@ def locate(cont, hook: EventHook, lam_a: float, x_a, lam_b: float) -> float | No
     Brent's safeguards on the excess (_trial): interpolation while every two trials at
     least halve the bracket, else a midpoint; a midpoint also after a trial that found no
     equilibrium, and a midpoint without one ends the search (None). Each trial is re-solved
-    from the straight line between the bracket's two states, at the trial's fraction of the
-    bracket."""
+    from the bracket's lower state."""
     lo, hi = lam_a, lam_b
     x_lo, x_hi = x_a.copy(), cont.x.array.copy()
     x_b = x_hi.copy()
@@ -88,7 +88,7 @@ def locate(cont, hook: EventHook, lam_a: float, x_a, lam_b: float) -> float | No
     third, widths, bisect = None, [abs(hi - lo)], False
     while abs(hi - lo) > tol:
         mid = _trial(lo, hi, f_lo, f_hi, third, tol, bisect)
-        cont.x.array[:] = x_lo + ((mid - lo) / (hi - lo)) * (x_hi - x_lo)
+        cont.x.array[:] = x_lo
         ok, _ = cont.solve_at(mid)
         if not ok and not bisect:          # a far trial: the midpoint is nearer x_lo
             bisect = True
