@@ -165,11 +165,12 @@ def kde_density(points: np.ndarray, weights: np.ndarray, at: np.ndarray,
     scale = 2 * np.pi * bandwidth ** 2 * -np.expm1(-0.5 * KERNEL_CUT ** 2)
     rho = np.zeros(len(at))
     for start in range(0, len(at), KDE_CHUNK):
-        pairs = cKDTree(at[start:start + KDE_CHUNK]).sparse_distance_matrix(
-            tree, KERNEL_CUT * bandwidth, output_type="ndarray")
+        chunk = at[start:start + KDE_CHUNK]
+        pairs = cKDTree(chunk).sparse_distance_matrix(tree, KERNEL_CUT * bandwidth,
+                                                      output_type="ndarray")
         k = np.exp(-0.5 * (pairs["v"] / bandwidth) ** 2) / scale
-        rho[start:start + KDE_CHUNK] = np.bincount(pairs["i"], weights=k * weights[pairs["j"]],
-                                                   minlength=len(at[start:start + KDE_CHUNK]))
+        rho[start:start + len(chunk)] = np.bincount(pairs["i"], weights=k * weights[pairs["j"]],
+                                                    minlength=len(chunk))
     return rho
 
 

@@ -172,7 +172,7 @@ def _point_segment(px, py, ax, ay, bx, by):
     """Distance of point P to segment AB (t clipped to [0, 1]; NaN kept)."""
     dx, dy = bx - ax, by - ay
     dd = dx * dx + dy * dy
-    if not dd != dd and dd < 1e-300:
+    if dd < 1e-300:                 # numpy's maximum(dd, 1e-300); NaN stays NaN
         dd = 1e-300
     t = ((px - ax) * dx + (py - ay) * dy) / dd
     if t < 0.0:

@@ -167,9 +167,10 @@ def test_segments_distance_of_hand_computed_pairs():
     assert np.isnan(got[6])
 
 
-def test_segments_distance_equals_its_numpy_form_bit_for_bit():
+def test_segments_distance_equals_its_numpy_form():
     """The compiled distance against the same expressions in numpy, on random and degenerate
-    pairs (zero length, shared ends, collinear)."""
+    pairs (zero length, shared ends, collinear), to 1 ulp: bit for bit on Debian's builds,
+    where both call libm's hypot, but another CPU's numpy may vectorise it."""
     def point_segment(P, A, B):
         d = B - A
         t = np.clip(np.einsum("nk,nk->n", P - A, d)
@@ -190,4 +191,6 @@ def test_segments_distance_equals_its_numpy_form_bit_for_bit():
                 point_segment(B0, A0, A1), point_segment(B1, A0, A1)], axis=0)
     expected = np.where(crossing, 0.0, d)
     assert 0 < crossing.sum() < 400
-    assert np.array_equal(segments_distance(A0, A1, B0, B1), expected)
+    got = segments_distance(A0, A1, B0, B1)
+    assert np.array_equal(got == 0, expected == 0)
+    assert np.allclose(got, expected, rtol=2.3e-16, atol=0.0)
