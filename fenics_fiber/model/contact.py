@@ -5,9 +5,10 @@ deformed nodes (vertex 0, vertex 1, midpoint; xi in [0, 1] from vertex 0 to vert
 geometry the P2 beam represents. Candidate cell pairs are those with points sampled along the
 curves at most SPACING apart that lie within reach + SPACING of each other: two curves whose
 closest points are within `reach` have such samples. Their closest pair of samples starts a
-projected Newton on (xi_a, xi_b) for the closest points. A KD-tree over the samples
-(scipy.spatial) finds the pairs; `NearPairs` keeps its list while the cells move less than
-its skin allows (a Verlet list), and gives the same pairs and starts as a new search.
+projected Newton on (xi_a, xi_b) for the closest points. `NearPairs` keeps a list of the
+cell pairs that may come that close (a broad phase: a KD-tree over the cells' bounding
+circles, scipy.spatial) while the cells move less than its skin allows (a Verlet list), and
+gives the same pairs and starts as a search among every cell pair.
 """
 from __future__ import annotations
 
@@ -25,6 +26,7 @@ BASIS_BOUND = 1.25    # max over xi of sum_i |N_i(xi)|: a curve point moves <= t
 SKIN = 4 * SPACING    # L_f: NearPairs' margin. Any skin gives the same pairs; 0.4 against 0.2
                       # rebuilds 58 against 177 times in a formation run (10 L_f, seed 2),
                       # each rebuild a KD-tree search, for ~1.5x longer lists
+ROUNDING = 1e-9       # L_f: a margin of the broad phase's bounds (it may keep more pairs)
 
 
 def p2_basis(xi: np.ndarray) -> np.ndarray:
@@ -74,13 +76,20 @@ def _samples(nodes: np.ndarray):
     return curve_point(nodes[owner], xi), first, counts
 
 
-def _pairs_within(samples, first, counts, radius) -> np.ndarray:
-    """Sorted unique cell pairs (k, 2; i < j) with samples within radius of each other."""
-    owner = np.repeat(np.arange(len(counts)), counts)
-    cells = np.sort(owner[cKDTree(samples).query_pairs(radius, output_type="ndarray")
-                          .reshape(-1, 2)], axis=1)
-    keys = np.unique(cells[cells[:, 0] != cells[:, 1]] @ np.array([len(counts), 1]))
-    return np.stack([keys // len(counts), keys % len(counts)], axis=1)
+def _pairs_within(nodes: np.ndarray, radius: float) -> np.ndarray:
+    """Sorted cell pairs (k, 2; i < j) whose curves may come within radius of each other: a
+    superset of those that do. Each curve lies in the circle about its chord's midpoint of
+    radius half the chord plus its bow; a KD-tree over the midpoints finds the pairs of
+    circles within radius, and distance_bound keeps those whose bound is within it (a
+    margin of ROUNDING for the round-off of either test)."""
+    mid = 0.5 * (nodes[:, 0] + nodes[:, 1])
+    size = 0.5 * np.hypot(*(nodes[:, 1] - nodes[:, 0]).T) + np.hypot(*(nodes[:, 2] - mid).T)
+    pairs = cKDTree(mid).query_pairs(2 * size.max(initial=0.0) + radius + ROUNDING,
+                                     output_type="ndarray").reshape(-1, 2)
+    a, b = pairs[:, 0], pairs[:, 1]
+    pairs = pairs[np.hypot(*(mid[a] - mid[b]).T) <= size[a] + size[b] + radius + ROUNDING]
+    pairs = pairs[distance_bound(nodes, pairs) <= radius + ROUNDING]
+    return pairs[np.lexsort((pairs[:, 1], pairs[:, 0]))]
 
 
 def distance_bound(nodes: np.ndarray, pairs: np.ndarray) -> np.ndarray:
@@ -133,10 +142,9 @@ class NearPairs:
 
     def __call__(self, nodes: np.ndarray, reach: float):
         """(pairs (k, 2), xi starts (k, 2)) at the deformed cell nodes (cells, 3, 2)."""
-        samples = None
+        samples = _samples(nodes)           # first: it refuses a diverged state
         if not self._valid(nodes, reach):
-            samples = _samples(nodes)
-            pairs = _pairs_within(*samples, reach + self.skin + SPACING)
+            pairs = _pairs_within(nodes, reach + self.skin + SPACING)
             self.pairs = pairs[self.eligible(pairs)]
             self.nodes, self.reach = nodes.copy(), reach
             self.builds += 1
