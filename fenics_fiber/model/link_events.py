@@ -133,23 +133,51 @@ class LinkEvents:
         nodes = self._nodes(w)
         return self._closest(w, nodes, *self._candidate_pairs(nodes, REACH * self.capture))
 
+    def _near_line(self, x_a: np.ndarray, x_b: np.ndarray):
+        """The candidates (cells, xi, segments) of formation anywhere on the straight line
+        from state x_a to x_b: the pairs within reach at x_b widened by twice the largest
+        displacement change."""
+        motion = float(np.abs((x_b - x_a).reshape(-1, 3)[:, :2]).max()) if x_a.size else 0.0
+        return self._candidate_pairs(self._nodes(x_b), REACH * self.capture + 2 * motion)
+
+    def _formation_excess(self, w: np.ndarray, candidates) -> float:
+        """The formation excess at state w among the candidates (-inf: none within reach)."""
+        d = self._closest(w, self._nodes(w), *candidates)["distance"]
+        return (self.capture - d.min()) / self.capture if d.size else -math.inf
+
     def interior_excess(self, x_a: np.ndarray, x_b: np.ndarray) -> tuple[float, float]:
         """The largest formation excess at INTERIOR_SAMPLES states on the straight line from
         state x_a to x_b, and where (fraction of the way): a pair that comes within the
-        capture distance inside a step and leaves it again. Candidates are the pairs within
-        reach at x_b widened by twice the largest displacement change."""
+        capture distance inside a step and leaves it again."""
         if self.formation is None:
             return -math.inf, 0.5
-        motion = float(np.abs((x_b - x_a).reshape(-1, 3)[:, :2]).max()) if x_a.size else 0.0
-        pairs, xi, seg = self._candidate_pairs(self._nodes(x_b),
-                                               REACH * self.capture + 2 * motion)
+        candidates = self._near_line(x_a, x_b)
         best = (-math.inf, 0.5)
         for t in INTERIOR_SAMPLES:
-            w = (1 - t) * x_a + t * x_b
-            d = self._closest(w, self._nodes(w), pairs, xi, seg)["distance"]
-            if d.size and (self.capture - d.min()) / self.capture > best[0]:
-                best = ((self.capture - d.min()) / self.capture, t)
+            excess = self._formation_excess((1 - t) * x_a + t * x_b, candidates)
+            if excess > best[0]:
+                best = (excess, t)
         return best
+
+    def excess_along(self, curve, lo: float, hi: float):
+        """lam -> the formation excess at the state curve(lam), for lam between lo and hi (the
+        event location's estimate, solver/events.py), from the pairs near the line from
+        curve(lo) to curve(hi); None when formation is not what is exceeded at curve(hi)
+        (rupture: a stiff link's force at a state between solved ones is no estimate of its
+        force; joint ends need the assembled internal force)."""
+        if self.formation is None or self.joints is not None:
+            return None
+        candidates = self._near_line(curve(lo), curve(hi))
+
+        def excess(lam: float) -> float:
+            best = self._formation_excess(curve(lam), candidates)
+            return best if best > -math.inf else -1.0
+        if self.rupture is not None and len(self.links):
+            w = curve(hi)
+            force = np.hypot(*self.links.forces(w)[0].T).max() / self.critical_force - 1.0
+            if force > excess(hi):        # what _candidates applies at curve(hi)
+                return None
+        return excess
 
     # -- the hook -------------------------------------------------------------------------
     def _joint_candidate(self, cont):

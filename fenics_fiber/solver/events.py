@@ -3,11 +3,11 @@ formation, rupture, plastic updates) act on a continuation path.
 
 After each converged step the continuation asks its hook how far the new state is past the
 hook's criterion (`excess`, > 0: an event is due). If it is, the first load at which the
-criterion is exceeded is located between the last accepted load and the new one (inverse
-quadratic interpolation of the excess with Brent's safeguards; each trial re-solved from the
-bracket's lower state), the hook
-changes the model there
-(`apply`), the state is re-solved at the same load, and this repeats while the criterion is
+criterion is exceeded is located between the last accepted load and the new one (each trial
+where the excess changes sign along the interpolant of the solved states, when the hook can
+evaluate it there, else inverse quadratic interpolation of the excess, with Brent's
+safeguards; each trial re-solved from the bracket's lower state), the hook changes the model
+there (`apply`), the state is re-solved at the same load, and this repeats while the criterion is
 still exceeded (at most MAX_EVENTS_PER_LOAD times). The re-solved state is certified like any
 other (`how` = "event") and every event is listed in the solver's events.
 
@@ -22,6 +22,8 @@ docs/model.md.
 from __future__ import annotations
 
 from typing import Protocol
+
+import scipy.optimize
 
 from fenics_fiber.solver.records import ContinuationError
 
@@ -42,6 +44,9 @@ class EventHook(Protocol):
     def interior_excess(self, x_a, x_b) -> tuple[float, float]:
         """The largest excess between two states along the straight line joining them, and
         the fraction of the way where it is (an event the end states do not show)."""
+
+    # optional: excess_along(curve, lo, hi) -> (lam -> the excess at the state curve(lam))
+    # or None; an estimate between solved states (`_estimate`)
 
 
 def _trial(lo: float, hi: float, f_lo: float, f_hi: float, third, tol: float,
@@ -68,16 +73,60 @@ def _trial(lo: float, hi: float, f_lo: float, f_hi: float, third, tol: float,
     return lo + min(max(t, margin), 1.0 - margin) * width
 
 
+def _interpolant(points):
+    """lam -> the state at lam on the Lagrange polynomial through the (lam, state) points."""
+    def at(lam: float):
+        out = 0.0
+        for i, (lam_i, x_i) in enumerate(points):
+            weight = 1.0
+            for j, (lam_j, _) in enumerate(points):
+                if j != i:
+                    weight *= (lam - lam_j) / (lam_i - lam_j)
+            out = out + weight * x_i
+        return out
+    return at
+
+
+def _estimate(hook: EventHook, points, lo: float, hi: float, tol: float) -> float | None:
+    """Where in the bracket lo .. hi the excess along the interpolant of the solved states
+    `points` changes sign (hook.excess_along; Brent's root finder to tol / 8): an estimate
+    that needs no solve. None when the hook cannot evaluate it there or its sign does not
+    change across the bracket."""
+    along = getattr(hook, "excess_along", None)
+    g = along(_interpolant(points), lo, hi) if along is not None else None
+    if g is None:
+        return None
+    a, b = min(lo, hi), max(lo, hi)
+    g_a, g_b = g(a), g(b)
+    if not (g_a <= 0.0 < g_b or g_b <= 0.0 < g_a):
+        return None
+    return float(scipy.optimize.brentq(g, a, b, xtol=tol / 8))
+
+
+def _near_estimate(estimate: float, lo: float, hi: float, tol: float,
+                   moved: float | None) -> float:
+    """The trial for an estimated root: tol / 4 beyond it away from the end the last trial
+    moved (`moved`), so that an estimate that close puts the trial on the root's other side,
+    kept tol / 2 inside the bracket."""
+    trial = estimate
+    if moved is not None:
+        trial += 0.25 * tol * (1.0 if moved < estimate else -1.0)
+    a, b = min(lo, hi), max(lo, hi)
+    margin = min(0.5 * tol, 0.5 * (b - a))
+    return min(max(trial, a + margin), b - margin)
+
+
 def locate(cont, hook: EventHook, lam_a: float, x_a, lam_b: float) -> float | None:
     """The load, within hook.tolerance, where the criterion is first exceeded between an
     accepted state (lam_a, x_a; not exceeded) and the current one at lam_b (exceeded).
     Leaves cont at the converged state of the returned load. None (cont back at lam_b's
     state) when a trial found no equilibrium.
 
-    Brent's safeguards on the excess (_trial): interpolation while every two trials at
-    least halve the bracket, else a midpoint; a midpoint also after a trial that found no
-    equilibrium, and a midpoint without one ends the search (None). Each trial is re-solved
-    from the bracket's lower state."""
+    Each trial is the root of the excess along the interpolant of the bracket's solved
+    states (_estimate) where the hook can evaluate it, else inverse quadratic interpolation
+    of the excess (_trial); Brent's safeguards: a midpoint unless every two trials at least
+    halve the bracket, and after a trial that found no equilibrium; a midpoint without one
+    ends the search (None). Each trial is re-solved from the bracket's lower state."""
     lo, hi = lam_a, lam_b
     x_lo, x_hi = x_a.copy(), cont.x.array.copy()
     x_b = x_hi.copy()
@@ -85,9 +134,16 @@ def locate(cont, hook: EventHook, lam_a: float, x_a, lam_b: float) -> float | No
     cont.x.array[:] = x_lo
     f_lo = min(hook.excess(cont), 0.0)
     tol = hook.tolerance * max(abs(lam_a), abs(lam_b))
-    third, widths, bisect = None, [abs(hi - lo)], False
+    third, widths, bisect, moved = None, [abs(hi - lo)], False, None
     while abs(hi - lo) > tol:
-        mid = _trial(lo, hi, f_lo, f_hi, third, tol, bisect)
+        mid = None
+        if not bisect:
+            points = [(lo, x_lo), (hi, x_hi)] + ([third[::2]] if third is not None else [])
+            estimate = _estimate(hook, points, lo, hi, tol)
+            if estimate is not None:
+                mid = _near_estimate(estimate, lo, hi, tol, moved)
+        if mid is None:
+            mid = _trial(lo, hi, f_lo, f_hi, third and third[:2], tol, bisect)
         cont.x.array[:] = x_lo
         ok, _ = cont.solve_at(mid)
         if not ok and not bisect:          # a far trial: the midpoint is nearer x_lo
@@ -100,11 +156,12 @@ def locate(cont, hook: EventHook, lam_a: float, x_a, lam_b: float) -> float | No
             return None
         f = hook.excess(cont)
         if f > 0:
-            third = (hi, f_hi)
+            third = (hi, f_hi, x_hi)
             hi, x_hi, f_hi = mid, cont.x.array.copy(), f
         else:
-            third = (lo, f_lo)
+            third = (lo, f_lo, x_lo)
             lo, x_lo, f_lo = mid, cont.x.array.copy(), f
+        moved = mid
         widths.append(abs(hi - lo))
         bisect = len(widths) > 2 and widths[-1] > 0.5 * widths[-3]
     cont.x.array[:] = x_hi

@@ -127,3 +127,38 @@ def test_location_closes_the_bracket_in_few_solves(name, f, root, most):
         tol = 1e-6 * 0.5
         assert g(load) > 0 and abs(load - r) <= tol and cont.x.array[0] == load, name
         assert cont.solves <= most, (name, cont.solves)
+
+
+class _CurvedPath(_ScalarPath):
+    """A stand-in path whose state is not linear in the load: x = lam + 2 lam^2."""
+
+    def solve_at(self, lam):
+        self.solves += 1
+        self.x.array[:] = lam + 2 * lam ** 2
+        return True, 1
+
+
+class _ExcessAlong(_Excess):
+    """A hook that can evaluate its excess at states between solved ones."""
+
+    def excess_along(self, curve, lo, hi):
+        return lambda lam: self.f(curve(lam)[0])
+
+
+@pytest.mark.parametrize("lam_a, lam_b", [(0.0, 0.5), (0.5, 0.0)])
+def test_location_from_the_states_between_solves_takes_few_solves(lam_a, lam_b):
+    """A contact-like excess, flat beyond both sides of a steep rise, on a curved path: the
+    estimate along the interpolant of the solved states closes the bracket in a few solves
+    where the excess alone (inverse quadratic interpolation) needs many."""
+    x_root = 0.3 + 2 * 0.3 ** 2
+    sign = 1.0 if lam_a < lam_b else -1.0
+    f = lambda x: float(np.clip(sign * 40 * (x - x_root), -0.02, 1.0))   # noqa: E731
+    solves = {}
+    for hook in (_Excess(f), _ExcessAlong(f)):
+        cont = _CurvedPath(lam_b)
+        cont.solve_at(lam_b)
+        cont.solves = 0
+        load = locate(cont, hook, lam_a, np.array([lam_a + 2 * lam_a ** 2]), lam_b)
+        assert f(cont.x.array[0]) > 0 and abs(load - 0.3) <= 1e-6 * 0.5
+        solves[type(hook).__name__] = cont.solves
+    assert solves["_ExcessAlong"] <= 4 < solves["_Excess"], solves
