@@ -59,21 +59,17 @@ def closest_points(na: np.ndarray, nb: np.ndarray, sa: np.ndarray, sb: np.ndarra
     return np.sqrt(f), sa, sb
 
 
-def _samples(nodes: np.ndarray):
-    """Points along every curve at most SPACING apart: positions (n, 2), the first sample
-    of each cell and each cell's count (the samples of cell c are first[c] ... +count-1, at
-    xi from 0 to 1)."""
+def _sample_counts(nodes: np.ndarray) -> np.ndarray:
+    """Samples per cell, at most SPACING apart along its curve (from ARC_FACTOR x its node
+    polygon's length); cell c's are its curve at xi = i / (counts[c] - 1). Refuses (before
+    any allocation) a state with more than MAX_SAMPLES in all: a diverged iterate."""
     with np.errstate(invalid="ignore", over="ignore"):     # not finite: refused below
         poly = np.hypot(*(nodes[:, 2] - nodes[:, 0]).T) + np.hypot(*(nodes[:, 1] - nodes[:, 2]).T)
         total = float(np.sum(ARC_FACTOR * poly / SPACING))
     if not total <= MAX_SAMPLES:
         raise OverflowError(f"the deformed fibers are {poly.sum():.3g} L_f long in all (not "
                             "a state a contact search can serve)")
-    counts = np.ceil(ARC_FACTOR * poly / SPACING).astype(np.int64) + 1
-    owner = np.repeat(np.arange(len(nodes)), counts)
-    first = np.concatenate([[0], np.cumsum(counts)[:-1]])
-    xi = (np.arange(owner.size) - first[owner]) / (counts[owner] - 1)
-    return curve_point(nodes[owner], xi), first, counts
+    return np.ceil(ARC_FACTOR * poly / SPACING).astype(np.int64) + 1
 
 
 def _pairs_within(nodes: np.ndarray, radius: float) -> np.ndarray:
@@ -95,27 +91,29 @@ def _pairs_within(nodes: np.ndarray, radius: float) -> np.ndarray:
 def distance_bound(nodes: np.ndarray, pairs: np.ndarray) -> np.ndarray:
     """A lower bound of the distance of the curves of each cell pair (k, 2): the distance of
     their chords less both bows, since every point of a curve lies within its bow
-    |x_m - (x_0 + x_1) / 2| of its chord (x(xi) = chord(xi) + 4 xi (1 - xi) (x_m - mid))."""
+    |x_m - (x_0 + x_1) / 2| of its chord (x(xi) = chord(xi) + 4 xi (1 - xi) (x_m - mid);
+    compiled: model/contact_kernels.py)."""
+    from fenics_fiber.model.contact_kernels import chord_bounds
     bow = np.hypot(*(nodes[:, 2] - 0.5 * (nodes[:, 0] + nodes[:, 1])).T)
-    a, b = pairs[:, 0], pairs[:, 1]
-    return segments_distance(nodes[a, 0], nodes[a, 1], nodes[b, 0], nodes[b, 1]) \
-        - bow[a] - bow[b]
+    return chord_bounds(np.ascontiguousarray(nodes.reshape(len(nodes), 6), dtype=float), bow,
+                        np.ascontiguousarray(pairs[:, 0]), np.ascontiguousarray(pairs[:, 1]))
 
 
-def closest_samples(nodes: np.ndarray, pairs: np.ndarray, reach: float, samples=None):
+def closest_samples(nodes: np.ndarray, pairs: np.ndarray, reach: float, counts=None):
     """Of the cell pairs `pairs` (k, 2), those with samples within reach + SPACING, and the
     xi of their closest pair of samples (the first of equal ones, cell a's samples outer).
-    samples: `_samples(nodes)` if already computed."""
+    counts: `_sample_counts(nodes)` if already computed."""
     pairs = pairs[distance_bound(nodes, pairs) <= reach + SPACING]    # no samples closer
-    samples, first, counts = _samples(nodes) if samples is None else samples
+    counts = _sample_counts(nodes) if counts is None else counts
     ca, cb = counts[pairs[:, 0]], counts[pairs[:, 1]]
     sizes = ca * cb                   # the sample pairs compared (a bound on the work)
     if not sizes.sum() <= MAX_SAMPLES:
         raise OverflowError(f"{sizes.sum():.3g} pairs of fiber samples near each other (not "
                             "a state a contact search can serve)")
-    from fenics_fiber.model.contact_kernels import least_sample_gaps
-    least, ia, ib = least_sample_gaps(samples, first, counts, pairs[:, 0].copy(),
-                                      pairs[:, 1].copy())
+    from fenics_fiber.model.contact_kernels import least_curve_gaps
+    least, ia, ib = least_curve_gaps(np.ascontiguousarray(nodes.reshape(len(nodes), 6),
+                                                          dtype=float), counts,
+                                     pairs[:, 0].copy(), pairs[:, 1].copy())
     keep = least <= reach + SPACING
     xi = np.stack([ia / (ca - 1), ib / (cb - 1)], axis=1)
     return pairs[keep], xi[keep]
@@ -142,13 +140,13 @@ class NearPairs:
 
     def __call__(self, nodes: np.ndarray, reach: float):
         """(pairs (k, 2), xi starts (k, 2)) at the deformed cell nodes (cells, 3, 2)."""
-        samples = _samples(nodes)           # first: it refuses a diverged state
+        counts = _sample_counts(nodes)      # first: it refuses a diverged state
         if not self._valid(nodes, reach):
             pairs = _pairs_within(nodes, reach + self.skin + SPACING)
             self.pairs = pairs[self.eligible(pairs)]
             self.nodes, self.reach = nodes.copy(), reach
             self.builds += 1
-        return closest_samples(nodes, self.pairs, reach, samples)
+        return closest_samples(nodes, self.pairs, reach, counts)
 
 
 def segments_distance(A0, A1, B0, B1) -> np.ndarray:

@@ -183,24 +183,67 @@ def _point_segment(px, py, ax, ay, bx, by):
 
 
 @_jit
+def _segment_distance(a0x, a0y, a1x, a1y, b0x, b0y, b1x, b1y):
+    """Distance of the straight segments A0A1, B0B1: 0 if they cross, else the nearest of
+    the four endpoint-to-segment distances."""
+    dax, day, dbx, dby = a1x - a0x, a1y - a0y, b1x - b0x, b1y - b0y
+    wx, wy = b0x - a0x, b0y - a0y
+    cross = dax * dby - day * dbx
+    s = (wx * dby - wy * dbx) / cross
+    t = (wx * day - wy * dax) / cross
+    if cross != 0 and s >= 0 and s <= 1 and t >= 0 and t <= 1:
+        return 0.0
+    d = _point_segment(a0x, a0y, b0x, b0y, b1x, b1y)
+    d = _lesser(d, _point_segment(a1x, a1y, b0x, b0y, b1x, b1y))
+    d = _lesser(d, _point_segment(b0x, b0y, a0x, a0y, a1x, a1y))
+    return _lesser(d, _point_segment(b1x, b1y, a0x, a0y, a1x, a1y))
+
+
+@_jit
 def segment_distances(a0, a1, b0, b1):
-    """Distance of each pair of straight 2D segments A0A1, B0B1 (arrays (n, 2)): 0 if they
-    cross, else the nearest of the four endpoint-to-segment distances."""
+    """Distance of each pair of straight 2D segments A0A1, B0B1 (arrays (n, 2))."""
     n = a0.shape[0]
     out = np.empty(n)
     for i in range(n):
-        a0x, a0y, a1x, a1y = a0[i, 0], a0[i, 1], a1[i, 0], a1[i, 1]
-        b0x, b0y, b1x, b1y = b0[i, 0], b0[i, 1], b1[i, 0], b1[i, 1]
-        dax, day, dbx, dby = a1x - a0x, a1y - a0y, b1x - b0x, b1y - b0y
-        wx, wy = b0x - a0x, b0y - a0y
-        cross = dax * dby - day * dbx
-        s = (wx * dby - wy * dbx) / cross
-        t = (wx * day - wy * dax) / cross
-        if cross != 0 and s >= 0 and s <= 1 and t >= 0 and t <= 1:
-            out[i] = 0.0
-            continue
-        d = _point_segment(a0x, a0y, b0x, b0y, b1x, b1y)
-        d = _lesser(d, _point_segment(a1x, a1y, b0x, b0y, b1x, b1y))
-        d = _lesser(d, _point_segment(b0x, b0y, a0x, a0y, a1x, a1y))
-        out[i] = _lesser(d, _point_segment(b1x, b1y, a0x, a0y, a1x, a1y))
+        out[i] = _segment_distance(a0[i, 0], a0[i, 1], a1[i, 0], a1[i, 1],
+                                   b0[i, 0], b0[i, 1], b1[i, 0], b1[i, 1])
     return out
+
+
+@_jit
+def chord_bounds(nodes, bow, cells_a, cells_b):
+    """Per cell pair: the distance of the two cells' chords (vertex 0 to vertex 1 of the
+    nodes (cells, 6)) less both cells' bows, subtracted in that order."""
+    k = cells_a.shape[0]
+    out = np.empty(k)
+    for p in range(k):
+        a, b = nodes[cells_a[p]], nodes[cells_b[p]]
+        d = _segment_distance(a[0], a[1], a[2], a[3], b[0], b[1], b[2], b[3])
+        out[p] = d - bow[cells_a[p]] - bow[cells_b[p]]
+    return out
+
+
+@_jit
+def least_curve_gaps(nodes, counts, cells_a, cells_b):
+    """(gap, ia, ib) per cell pair: the least distance of the two curves' samples and the
+    indices of the first pair of samples at it, cell a's samples outer. Cell c's samples
+    are its curve (nodes (cells, 6)) at xi = i / (counts[c] - 1), i = 0 ... counts[c] - 1,
+    computed as the numpy sampling computes them."""
+    k = cells_a.shape[0]
+    gap = np.empty(k)
+    ia, ib = np.empty(k, np.int64), np.empty(k, np.int64)
+    for p in range(k):
+        a, b = nodes[cells_a[p]], nodes[cells_b[p]]
+        na, nb = counts[cells_a[p]], counts[cells_b[p]]
+        xb, yb = np.empty(nb), np.empty(nb)
+        for j in range(nb):
+            xb[j], yb[j] = _point(b, j / (nb - 1))
+        best, bi, bj = np.inf, 0, 0
+        for i in range(na):
+            xa, ya = _point(a, i / (na - 1))
+            for j in range(nb):
+                g = math.hypot(xb[j] - xa, yb[j] - ya)
+                if g < best:
+                    best, bi, bj = g, i, j
+        gap[p], ia[p], ib[p] = best, bi, bj
+    return gap, ia, ib

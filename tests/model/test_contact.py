@@ -67,6 +67,12 @@ def test_distance_bound_is_a_lower_bound():
     bound = distance_bound(nodes, pairs)
     assert (bound <= exact + 1e-12).all()
     assert np.corrcoef(bound, exact)[0, 1] > 0.99       # and a tight one for mild bows
+    # compiled: the chords' distance less the two bows, as the numpy expression gives it
+    bow = np.hypot(*(nodes[:, 2] - 0.5 * (nodes[:, 0] + nodes[:, 1])).T)
+    a, b = pairs.T
+    expect = segments_distance(nodes[a, 0], nodes[a, 1], nodes[b, 0], nodes[b, 1]) \
+        - bow[a] - bow[b]
+    assert np.array_equal(bound, expect)
 
 
 def test_closest_points_of_parallel_and_curved_cells():
@@ -140,16 +146,19 @@ def test_closest_samples_are_the_first_least_of_every_sample_pair():
     """The sample pair that starts the closest-point search, against every sample pair
     compared in numpy: the least gap, and the first of equal ones (cell a's samples outer),
     bit for bit."""
-    from fenics_fiber.model.contact import _samples
+    from fenics_fiber.model.contact import _sample_counts
     nodes = random_cells(80, 2.5, seed=3)
     # two equal cells: their samples coincide pairwise (gap 0 at every i = j): the first wins
     nodes[1] = nodes[0]
-    samples, first, counts = _samples(nodes)
+    counts = _sample_counts(nodes)
     pairs, xi = closest_samples(nodes, all_pairs(80), 0.05)
     assert len(pairs) >= 10 and [0, 1] in pairs.tolist()
+
+    def samples(c):
+        return curve_point(np.repeat(nodes[c:c + 1], counts[c], 0),
+                           np.arange(counts[c]) / (counts[c] - 1))
     for (a, b), got in zip(pairs, xi):
-        pa = samples[first[a]:first[a] + counts[a]]
-        pb = samples[first[b]:first[b] + counts[b]]
+        pa, pb = samples(a), samples(b)
         gap = np.hypot(*(pb[None, :] - pa[:, None]).transpose(2, 0, 1))
         ia, ib = np.unravel_index(np.argmin(gap), gap.shape)      # the first least
         assert got[0] == ia / (counts[a] - 1) and got[1] == ib / (counts[b] - 1)
