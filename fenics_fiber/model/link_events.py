@@ -159,23 +159,22 @@ class LinkEvents:
                 best = (excess, t)
         return best
 
-    def excess_along(self, curve, lo: float, hi: float):
-        """lam -> the formation excess at the state curve(lam), for lam between lo and hi (the
-        event location's estimate, solver/events.py), from the pairs near the line from
-        curve(lo) to curve(hi); None when formation is not what is exceeded at curve(hi)
-        (rupture: a stiff link's force at a state between solved ones is no estimate of its
-        force; joint ends need the assembled internal force)."""
+    def excess_near(self, x_a: np.ndarray, x_b: np.ndarray):
+        """w -> the formation excess at a state w near the straight line from x_a to x_b (the
+        event location's estimate between solved states, solver/events.py), from the pairs
+        near that line (found once); None when formation is not what is exceeded at x_b
+        (rupture: a stiff link's force between solved states is no estimate of its force;
+        joint ends need the assembled internal force)."""
         if self.formation is None or self.joints is not None:
             return None
-        candidates = self._near_line(curve(lo), curve(hi))
+        candidates = self._near_line(x_a, x_b)
 
-        def excess(lam: float) -> float:
-            best = self._formation_excess(curve(lam), candidates)
+        def excess(w: np.ndarray) -> float:
+            best = self._formation_excess(w, candidates)
             return best if best > -math.inf else -1.0
         if self.rupture is not None and len(self.links):
-            w = curve(hi)
-            force = np.hypot(*self.links.forces(w)[0].T).max() / self.critical_force - 1.0
-            if force > excess(hi):        # what _candidates applies at curve(hi)
+            force = np.hypot(*self.links.forces(x_b)[0].T).max() / self.critical_force - 1.0
+            if force > excess(x_b):        # what _candidates applies at x_b
                 return None
         return excess
 

@@ -45,8 +45,8 @@ class EventHook(Protocol):
         """The largest excess between two states along the straight line joining them, and
         the fraction of the way where it is (an event the end states do not show)."""
 
-    # optional: excess_along(curve, lo, hi) -> (lam -> the excess at the state curve(lam))
-    # or None; an estimate between solved states (`_estimate`)
+    # optional: excess_near(x_a, x_b) -> (state -> the excess there, for states near the
+    # line from x_a to x_b) or None: the estimate between solved states (`_estimate`)
 
 
 def _trial(lo: float, hi: float, f_lo: float, f_hi: float, third, tol: float,
@@ -87,15 +87,15 @@ def _interpolant(points):
     return at
 
 
-def _estimate(hook: EventHook, points, lo: float, hi: float, tol: float) -> float | None:
-    """Where in the bracket lo .. hi the excess along the interpolant of the solved states
-    `points` changes sign (hook.excess_along; Brent's root finder to tol / 8): an estimate
-    that needs no solve. None when the hook cannot evaluate it there or its sign does not
-    change across the bracket."""
-    along = getattr(hook, "excess_along", None)
-    g = along(_interpolant(points), lo, hi) if along is not None else None
-    if g is None:
-        return None
+def _estimate(excess_at, points, lo: float, hi: float, tol: float) -> float | None:
+    """Where in the bracket lo .. hi the excess (excess_at: state -> excess) along the
+    interpolant of the solved states `points` changes sign (Brent's root finder to tol / 8):
+    an estimate that needs no solve. None when its sign does not change across the
+    bracket."""
+    curve = _interpolant(points)
+
+    def g(lam: float) -> float:
+        return excess_at(curve(lam))
     a, b = min(lo, hi), max(lo, hi)
     g_a, g_b = g(a), g(b)
     if not (g_a <= 0.0 < g_b or g_b <= 0.0 < g_a):
@@ -134,12 +134,14 @@ def locate(cont, hook: EventHook, lam_a: float, x_a, lam_b: float) -> float | No
     cont.x.array[:] = x_lo
     f_lo = min(hook.excess(cont), 0.0)
     tol = hook.tolerance * max(abs(lam_a), abs(lam_b))
+    near = getattr(hook, "excess_near", None)
+    excess_at = near(x_lo, x_hi) if near is not None else None   # its candidates: once
     third, widths, bisect, moved = None, [abs(hi - lo)], False, None
     while abs(hi - lo) > tol:
         mid = None
-        if not bisect:
+        if not bisect and excess_at is not None:
             points = [(lo, x_lo), (hi, x_hi)] + ([third[::2]] if third is not None else [])
-            estimate = _estimate(hook, points, lo, hi, tol)
+            estimate = _estimate(excess_at, points, lo, hi, tol)
             if estimate is not None:
                 mid = _near_estimate(estimate, lo, hi, tol, moved)
         if mid is None:

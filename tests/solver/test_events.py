@@ -141,8 +141,8 @@ class _CurvedPath(_ScalarPath):
 class _ExcessAlong(_Excess):
     """A hook that can evaluate its excess at states between solved ones."""
 
-    def excess_along(self, curve, lo, hi):
-        return lambda lam: self.f(curve(lam)[0])
+    def excess_near(self, x_a, x_b):
+        return lambda x: self.f(x[0])
 
 
 @pytest.mark.parametrize("lam_a, lam_b", [(0.0, 0.5), (0.5, 0.0)])
