@@ -46,7 +46,7 @@ def proximal(cont, lam: float, curvature: float | None = None) -> tuple[bool, in
     p.anchor = cont.x.copy()
     total = 0
     for _round in range(PROXIMAL_ROUNDS):
-        ok, n, mu, floor = _proximal_round(cont, lam, mu, floor, diag_mean)
+        ok, n, mu = _proximal_round(cont, lam, mu, floor, diag_mean)
         total += n
         if not ok:
             break
@@ -75,12 +75,8 @@ def _stiffness_scale(cont, A) -> float:
         dofs = np.setdiff1d(dofs, np.concatenate(penalised))
     return float(np.mean(np.abs(A.getDiagonal().array[dofs]))) if dofs.size else 1.0
 
-def _proximal_round(cont, lam, mu, floor, diag_mean) -> tuple[bool, int, float, float]:
-    """Proximal iterations until w stops moving; returns (ok, Newton iterations, mu, floor).
-    An inner solve that fails at mu raises the floor to 2 mu: its failure says that K + mu I
-    is no longer positive definite where the iteration now is (curvature below about -mu),
-    so the floor's rule, 2 |lowest eigenvalue|, asks for at least 2 mu; halving mu back
-    below that failed again and again (25 iterations each) as the iteration crept."""
+def _proximal_round(cont, lam, mu, floor, diag_mean) -> tuple[bool, int, float]:
+    """Proximal iterations until w stops moving; returns (ok, Newton iterations, mu)."""
     p = cont.problem
     total, moves = 0, []
     tol = PROXIMAL_TOL * max(np.linalg.norm(cont.x.array), 1.0)
@@ -92,11 +88,10 @@ def _proximal_round(cont, lam, mu, floor, diag_mean) -> tuple[bool, int, float, 
             total += n
             if not ok:
                 cont.x.array[:] = p.anchor.array
-                floor = max(floor, 2.0 * mu)
                 mu *= PROXIMAL_MU_UP
                 moves.clear()
                 if mu > PROXIMAL_MU_CAP * diag_mean:
-                    return False, total, mu, floor
+                    return False, total, mu
                 continue
             move = np.linalg.norm(cont.x.array - p.anchor.array)
             moves.append(move)
@@ -112,4 +107,4 @@ def _proximal_round(cont, lam, mu, floor, diag_mean) -> tuple[bool, int, float, 
             mu = max(mu * (PROXIMAL_MU_DOWN_FAST if n <= 3 else PROXIMAL_MU_DOWN), floor)
     finally:
         p.mu = 0.0
-    return True, total, mu, floor
+    return True, total, mu
