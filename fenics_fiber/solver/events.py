@@ -136,6 +136,7 @@ def locate(cont, hook: EventHook, lam_a: float, x_a, lam_b: float) -> float | No
     tol = hook.tolerance * max(abs(lam_a), abs(lam_b))
     near = getattr(hook, "excess_near", None)
     excess_at = near(x_lo, x_hi) if near is not None else None   # its candidates: once
+    # third: the end the last trial replaced, (load, excess, state); moved: that trial's load
     third, widths, bisect, moved = None, [abs(hi - lo)], False, None
     while abs(hi - lo) > tol:
         mid = None
