@@ -259,6 +259,12 @@ class LinkEvents:
         self.links.remove(k)
         return record
 
+    def keeps_equilibrium(self, record: dict) -> bool:
+        """Whether the change `record` leaves the state an equilibrium: a link forms
+        stress-free (its gap and rotation mismatch are zero at the state it forms at, so the
+        residual is unchanged); a break or a released joint end changes the forces."""
+        return record["kind"] == "link_formed"
+
     def measures(self) -> dict:
         """Of the current links: how many exist, formed and broken so far."""
         formed = len(self.links.pairs)

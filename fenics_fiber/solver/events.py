@@ -7,9 +7,10 @@ criterion is exceeded is located between the last accepted load and the new one 
 where the excess changes sign along the interpolant of the solved states, when the hook can
 evaluate it there, else inverse quadratic interpolation of the excess, with Brent's
 safeguards; each trial re-solved from the bracket's lower state), the hook changes the model
-there (`apply`), the state is re-solved at the same load, and this repeats while the criterion is
-still exceeded (at most MAX_EVENTS_PER_LOAD times). The re-solved state is certified like any
-other (`how` = "event") and every event is listed in the solver's events.
+there (`apply`), the state is re-solved at the same load (unless the change leaves it an
+equilibrium), and this repeats while the criterion is still exceeded (at most
+MAX_EVENTS_PER_LOAD times). The re-solved state is certified like any other (`how` =
+"event") and every event is listed in the solver's events.
 
 A trial without an equilibrium means the path is not continuous at the step's resolution
 (e.g. a fold the step stepped over): the continuation then redoes the step shorter, with its
@@ -46,7 +47,9 @@ class EventHook(Protocol):
         the fraction of the way where it is (an event the end states do not show)."""
 
     # optional: excess_near(x_a, x_b) -> (state -> the excess there, for states near the
-    # line from x_a to x_b) or None: the estimate between solved states (`_estimate`)
+    # line from x_a to x_b) or None: the estimate between solved states (`_estimate`);
+    # keeps_equilibrium(record) -> bool: the change applied leaves the state an equilibrium
+    # (its residual unchanged), so it is not re-solved
 
 
 def _trial(lo: float, hi: float, f_lo: float, f_hi: float, third, tol: float,
@@ -206,13 +209,14 @@ def handle_events(cont, hook: EventHook, state, lam_a: float, x_a, located: bool
     if load is None:
         return None
     n = 0
+    keeps = getattr(hook, "keeps_equilibrium", None)
     for _ in range(MAX_EVENTS_PER_LOAD):
         record = hook.apply(cont)
         cont.terms_changed()
         cont.stats.events.append({"event": record.get("kind", "event"), "load": load,
                                   "located": located,
                                   **{k: v for k, v in record.items() if k != "kind"}})
-        ok, n, _ = cont.relax(load)
+        ok, n = (True, 0) if keeps is not None and keeps(record) else cont.relax(load)[:2]
         if not ok:
             raise ContinuationError(f"no equilibrium after an event at load {load:.8g}", load,
                                     lam_a)

@@ -140,3 +140,17 @@ def test_the_link_breaks_at_the_critical_force_and_releases_the_fiber():
     assert len(links) == 0 and cont.states[-1].load == 1.0
     assert cont.states[-1].energy < 1e-20          # B turns rigidly, A is unloaded
     assert all(s.certified and s.stable for s in cont.states)
+
+
+def test_a_formed_link_is_stress_free_and_its_state_not_re_solved(formed_and_released):
+    """The link's gap and rotation mismatch are exactly zero at the state it forms at, so the
+    residual is unchanged: the event's state is certified without a Newton iteration."""
+    cont, _, _ = formed_and_released
+    at = [s for s in cont.states if s.how == "event"]
+    assert len(at) == 1 and at[0].iterations == 0 and at[0].certified and at[0].stable
+    fresh, links, _ = two_fibers()
+    fresh.run(0.3, 0.0)
+    w = fresh.x.array.copy()
+    links.add(w, 3, 0.5, 12, 0.25, (0, 1))
+    force, moment = links.forces(w)
+    assert not force.any() and not moment.any()
