@@ -39,13 +39,6 @@ def p2_basis(xi: np.ndarray) -> np.ndarray:
     return N
 
 
-def curve_point(nodes: np.ndarray, xi: np.ndarray) -> np.ndarray:
-    """(k, 2) positions on the quadratic curves `nodes` (k, 3, 2) at xi (k,)."""
-    n0, n1, nm = p2_basis(xi).T
-    (x0, y0), (x1, y1), (xm, ym) = nodes.transpose(1, 2, 0)
-    return np.column_stack((n0 * x0 + n1 * x1 + nm * xm, n0 * y0 + n1 * y1 + nm * ym))
-
-
 def closest_points(na: np.ndarray, nb: np.ndarray, sa: np.ndarray, sb: np.ndarray):
     """(distance, xi_a, xi_b) of the closest points of pairs of quadratic curves (nodes
     (k, 3, 2) each), by up to NEWTON_ITERATIONS projected Newton iterations on

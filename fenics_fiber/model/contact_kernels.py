@@ -1,5 +1,6 @@
 """The contact search's inner loops, compiled (numba; model/contact.py calls them): the
-distance of pairs of straight segments, the closest pair of samples of cell pairs, and the
+distance of pairs of straight segments, the chord bound and the closest pair of samples of
+cell pairs, and the
 closest points of pairs of quadratic curves by up to `iterations` projected Newton
 iterations with backtracking on 1/2 |x_b - x_a|^2 over [0, 1]^2.
 
@@ -137,27 +138,6 @@ def closest_pairs(ca, cb, sa, sb, iterations):
 
 
 @_jit
-def least_sample_gaps(samples, first, counts, cells_a, cells_b):
-    """(gap, ia, ib) per cell pair (cells_a[p], cells_b[p]): the least distance of their
-    samples (positions (n, 2); cell c's are first[c] ... first[c] + counts[c] - 1) and the
-    indices of the first pair of samples at it, cell a's samples outer."""
-    k = cells_a.shape[0]
-    gap = np.empty(k)
-    ia, ib = np.empty(k, np.int64), np.empty(k, np.int64)
-    for p in range(k):
-        fa, fb = first[cells_a[p]], first[cells_b[p]]
-        best, bi, bj = np.inf, 0, 0
-        for i in range(counts[cells_a[p]]):
-            xa, ya = samples[fa + i, 0], samples[fa + i, 1]
-            for j in range(counts[cells_b[p]]):
-                g = math.hypot(samples[fb + j, 0] - xa, samples[fb + j, 1] - ya)
-                if g < best:
-                    best, bi, bj = g, i, j
-        gap[p], ia[p], ib[p] = best, bi, bj
-    return gap, ia, ib
-
-
-@_jit
 def _lesser(a, b):
     """min(a, b) as numpy's minimum: NaN if either is."""
     if a != a:
@@ -228,7 +208,7 @@ def least_curve_gaps(nodes, counts, cells_a, cells_b):
     """(gap, ia, ib) per cell pair: the least distance of the two curves' samples and the
     indices of the first pair of samples at it, cell a's samples outer. Cell c's samples
     are its curve (nodes (cells, 6)) at xi = i / (counts[c] - 1), i = 0 ... counts[c] - 1,
-    computed as the numpy sampling computes them."""
+    with the floats of p2_basis (model/contact.py) applied to the nodes in numpy."""
     k = cells_a.shape[0]
     gap = np.empty(k)
     ia, ib = np.empty(k, np.int64), np.empty(k, np.int64)

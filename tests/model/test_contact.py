@@ -9,10 +9,18 @@ from fenics_fiber.model.contact import (
     NearPairs,
     closest_points,
     closest_samples,
-    curve_point,
     distance_bound,
+    p2_basis,
     segments_distance,
 )
+
+
+def curve_point(nodes, xi):
+    """(k, 2) positions on the quadratic curves `nodes` (k, 3, 2) at xi (k,), in numpy: the
+    reference of the compiled sampling."""
+    n0, n1, nm = p2_basis(xi).T
+    (x0, y0), (x1, y1), (xm, ym) = nodes.transpose(1, 2, 0)
+    return np.column_stack((n0 * x0 + n1 * x1 + nm * xm, n0 * y0 + n1 * y1 + nm * ym))
 
 
 def random_cells(n, size, seed=0, bow=0.1):
