@@ -13,7 +13,8 @@ phi the current mean rotation: the offset turns with the joint, so a rigid rotat
 pair costs nothing. k_u = ratio EA / L_f and k_t = ratio EI / L_f (`link_stiffness`): the
 penalty approximation of a rigid weld, with a slip of |force| / k_u. Gradient and Hessian are
 exact (the Hessian holds the term of the turning offset), so the tangent stays symmetric and
-the certificate applies unchanged.
+the certificate applies unchanged. Per Newton iteration the gap, gradient and Hessian
+are computed by compiled kernels (model/crosslink_kernels.py).
 """
 from __future__ import annotations
 
@@ -128,33 +129,25 @@ class CrossLinks:
 
     # -- the energy term ------------------------------------------------------------------
     def _kinematics(self, w: np.ndarray):
-        """Per link: gap r (n, 2), rotation mismatch s (n,), turned offset Rd0 (n, 2) and
-        the derivatives G = dr/dq (n, 2, 18), c = ds/dq, p = dphi/dq (n, 18)."""
-        n = len(self)
+        """Per link: gap d (n, 2; `_gap`), turned offset Rd0 (n, 2) and rotation mismatch s
+        (n,) (compiled: model/crosslink_kernels.py, the turn by numpy's cosine and sine)."""
+        from fenics_fiber.model.crosslink_kernels import link_rotations
         N, blocks, X, _ = self._links_fixed()
-        u, theta = self._moved(w, N, blocks)
-        d = _gap(X, u)
-        phi = theta.mean(axis=1) - self.rest[:, 2]
-        Rd0 = _rotate(phi, self.rest[:, :2])
-        r = d - Rd0
-        s = theta[:, 1] - theta[:, 0] - self.rest[:, 3]
-        N = N.reshape(n, 6)                                 # a's three nodes, then b's
-        signed = N * np.repeat([-1.0, 1.0], 3)
-        turn = np.stack([-Rd0[:, 1], Rd0[:, 0]], axis=-1)   # d(R d0)/dphi
-        G = np.zeros((n, 2, 18))
-        G[:, 0, 0::3] = signed
-        G[:, 1, 1::3] = signed
-        G[:, :, 2::3] = -0.5 * turn[:, :, None] * N[:, None, :]
-        c = np.zeros((n, 18))
-        c[:, 2::3] = signed
-        p = np.zeros((n, 18))
-        p[:, 2::3] = 0.5 * N
-        return r, s, Rd0, G, c, p
+        d, phi, s = link_rotations(w, N, blocks, X, self.rest)
+        return d, _rotate(phi, self.rest[:, :2]), s
+
+    def _derivatives(self, w: np.ndarray, hessian: bool):
+        """Per link: the gradient dE/dq (n, 18) and, if `hessian`, the Hessian (n, 18, 18)."""
+        from fenics_fiber.model.crosslink_kernels import link_derivatives
+        d, Rd0, s = self._kinematics(w)
+        return link_derivatives(self._links_fixed()[0], d, Rd0, s, self.k_u, self.k_t,
+                                hessian)
 
     def forces(self, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Force (n, 2; EA units) and moment (n,; EA L_f) each link exerts on its end b:
         -dE/dx_b and -dE/dtheta_b (the moment holds the couple of the turning offset)."""
-        r, s, Rd0 = self._kinematics(w)[:3]
+        d, Rd0, s = self._kinematics(w)
+        r = d - Rd0
         turn = np.stack([-Rd0[:, 1], Rd0[:, 0]], axis=-1)
         return -self.k_u * r, 0.5 * self.k_u * (r * turn).sum(axis=1) - self.k_t * s
 
@@ -162,14 +155,13 @@ class CrossLinks:
         """Stored energy of all links at the state x."""
         if not len(self):
             return 0.0
-        r, s = self._kinematics(x.array_r)[:2]
+        d, Rd0, s = self._kinematics(x.array_r)
+        r = d - Rd0
         return float(0.5 * (self.k_u * (r * r).sum() + self.k_t * (s * s).sum()))
 
     def gradient(self, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(dofs, dE/dq) per link, (n, 18) each, Dirichlet dofs included (reactions)."""
-        r, s, _, G, c, _ = self._kinematics(w)
-        return (self._links_fixed()[3],
-                self.k_u * np.einsum("nki,nk->ni", G, r) + self.k_t * c * s[:, None])
+        return self._links_fixed()[3], self._derivatives(w, hessian=False)[0]
 
     def add_residual(self, x: PETSc.Vec, b: PETSc.Vec, lam: float = 0.0):
         """b += dE/dq on the free dofs."""
@@ -185,10 +177,7 @@ class CrossLinks:
         """A += d2E/dq2 on the free rows and columns."""
         if not len(self):
             return
-        r, s, Rd0, G, c, p = self._kinematics(x.array_r)
-        H = (self.k_u * np.einsum("nki,nkj->nij", G, G)
-             + self.k_t * np.einsum("ni,nj->nij", c, c)
-             + self.k_u * np.einsum("n,ni,nj->nij", (r * Rd0).sum(axis=1), p, p))
+        H = self._derivatives(x.array_r, hessian=True)[1]
         A.setOption(PETSc.Mat.Option.NEW_NONZERO_ALLOCATION_ERR, False)
         dofs = self._links_fixed()[3]
         dofs = np.where(self.free[dofs], dofs, -1)   # PETSc skips negative rows and columns
