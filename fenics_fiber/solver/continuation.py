@@ -22,11 +22,12 @@ import dolfinx.fem.petsc
 import dolfinx.nls.petsc
 import numpy as np
 import scipy.optimize
+from mpi4py import MPI
 from petsc4py import PETSc
 
 from fenics_fiber import compat
 from fenics_fiber.solver.events import handle_events
-from fenics_fiber.solver.problem import EquilibriumProblem, NonFiniteResidual
+from fenics_fiber.solver.problem import EquilibriumProblem, PathTest, StoppedSolve
 from fenics_fiber.solver.proximal import proximal
 from fenics_fiber.solver.records import ContinuationError, State, Stats
 from fenics_fiber.solver.stability import TangentFactor
@@ -144,7 +145,7 @@ class Continuation:
         self.problem.in_newton = True
         try:
             n, ok = self.newton.solve(self.w)
-        except NonFiniteResidual:       # diverged: the iterations it took, no more
+        except StoppedSolve:            # diverged or left the path: the iterations it took
             n, ok = self.problem.jacobians - jacobians, False
         except RuntimeError:
             n, ok = self.opts.max_iterations, False
@@ -342,19 +343,28 @@ class Continuation:
             self.on_accept(self.states[-1])
 
     def _predict_correct(self, target, ctrl, path, x_conv) -> tuple[bool, int, str]:
-        """Linear extrapolation from the last two states, then Newton; a corrector longer than
-        the predicted increment means Newton left the path (e.g. jumped to another branch)."""
+        """Linear extrapolation from the last two states, then Newton. The path test: an
+        iterate farther from the prediction than corrector_ratio x the predicted increment
+        means Newton left the path (for another branch, or beyond a fold); the solve stops
+        at that iterate and the step is cut. Every iterate is tested, the converged one
+        included, so a solve that leaves the path costs the iterations it took to leave."""
         step = ctrl.step
         x_pred = x_conv if path.prev_x is None else \
             x_conv + (step / path.prev_step) * (x_conv - path.prev_x)
         self.x.array[:] = x_pred
-        ok, n = self.solve_at(target)
-        if ok and path.prev_x is not None and ctrl.can_cut():
-            correction = np.abs(self.x.array - x_pred).max()
-            increment = np.abs(x_pred - x_conv).max()
-            if correction > self.opts.corrector_ratio * max(increment, MIN_INCREMENT):
-                self.stats.events.append({"event": "path_jump_rejected", "load": target})
-                ok = False
+        tested = path.prev_x is not None and ctrl.can_cut()
+        if tested:
+            increment = self.comm.allreduce(np.abs(x_pred - x_conv).max(initial=0.0),
+                                            op=MPI.MAX)
+            bound = self.opts.corrector_ratio * max(increment, MIN_INCREMENT)
+            self.problem.iterate_test = PathTest(x_pred, bound)
+        try:
+            ok, n = self.solve_at(target)
+        finally:
+            left = tested and self.problem.iterate_test.left
+            self.problem.iterate_test = None
+        if left:
+            self.stats.events.append({"event": "path_jump_rejected", "load": target})
         return ok, n, "newton"
 
     def _on_failure(self, target, lam, x_conv) -> tuple[int, str]:

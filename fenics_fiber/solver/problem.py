@@ -8,12 +8,37 @@ from typing import Protocol
 
 import dolfinx.fem.petsc
 import numpy as np
+from mpi4py import MPI
 from petsc4py import PETSc
 
 
-class NonFiniteResidual(RuntimeError):
+class StoppedSolve(RuntimeError):
+    """A Newton solve stopped at an iterate: it fails there, with the iterations it took."""
+
+
+class NonFiniteResidual(StoppedSolve):
     """A Newton iterate whose residual is not finite: the solve cannot recover (every later
     iterate is NaN), so it stops there instead of running out its iterations."""
+
+
+class LeftPath(StoppedSolve):
+    """A Newton iterate farther from the predicted state than the path test allows
+    (Continuation._predict_correct): the solve has left the path it continues."""
+
+
+class PathTest:
+    """The predictor's path test (Continuation._predict_correct) on each Newton iterate x:
+    max |x - x_pred| > bound (over all ranks; x_pred the owned values) raises LeftPath;
+    `left` records that it did."""
+
+    def __init__(self, x_pred: np.ndarray, bound: float):
+        self.x_pred, self.bound, self.left = x_pred, bound, False
+
+    def __call__(self, x: PETSc.Vec):
+        local = np.abs(x.array_r - self.x_pred).max(initial=0.0)
+        if x.getComm().tompi4py().allreduce(local, op=MPI.MAX) > self.bound:
+            self.left = True
+            raise LeftPath("the Newton iterate left the path")
 
 
 class EnergyTerm(Protocol):
@@ -59,10 +84,13 @@ class EquilibriumProblem(dolfinx.fem.petsc.NonlinearProblem):
         self.metric = None      # D as a vector (free dofs only)
         self._diagonal = None   # work vector for mu D
         self.in_newton = False  # F raises NonFiniteResidual on a non-finite residual
+        self.iterate_test = None  # in Newton, called with each iterate (may raise StoppedSolve)
         self.jacobians = 0      # Jacobians assembled (one per Newton iteration)
 
     def F(self, x, b):
         """Residual at x into b (dolfinx's callback)."""
+        if self.in_newton and self.iterate_test is not None:
+            self.iterate_test(x)
         t0 = time.perf_counter()
         super().F(x, b)
         if self.f_ref is not None and self.lam != 0.0:

@@ -9,6 +9,7 @@ from conftest import ROOT, SCENES
 from fenics_fiber import load_scene
 from fenics_fiber.model.beam_scene import BeamModel
 from fenics_fiber.solver.continuation import Continuation
+from fenics_fiber.solver.problem import PathTest
 from fenics_fiber.verification import elastica
 
 
@@ -64,3 +65,24 @@ def test_a_solve_that_turns_non_finite_stops_at_once():
     cont.x.array[:] = start
     ok, n = cont.solve_at(0.1)
     assert ok and 0 < n < s.solver.max_iterations and cont.stats.newton_iterations == n
+
+
+def test_a_solve_that_leaves_the_path_stops_at_that_iterate():
+    """The predictor's path test stops a Newton solve at the first iterate farther from the
+    prediction than its bound: failed, with the iterations it took. With a bound no iterate
+    passes, the solve is the untested one, bit for bit."""
+    s = load_scene(SCENES / "cantilever.toml", ["output.xdmf=false"])
+    model = BeamModel(s)
+    cont = Continuation(model.forms, model.bcs, model.set_load, model.f_ref, s.solver,
+                        model.mesh.comm)
+    start = cont.x.array.copy()
+    ok, n = cont.solve_at(0.1)
+    solved = cont.x.array.copy()
+    moved = np.abs(solved - start).max()
+    assert ok and n > 2 and moved > 0
+    for bound, expected in ((1e-3 * moved, (False, 1)), (10 * moved, (True, n))):
+        cont.x.array[:] = start
+        test = cont.problem.iterate_test = PathTest(start.copy(), bound)
+        assert cont.solve_at(0.1) == expected
+        assert test.left is not expected[0]
+    assert np.array_equal(cont.x.array, solved)
