@@ -186,6 +186,20 @@ class Continuation:
         self.tangent.factor(self.newton.A)
         return self.tangent.lowest(k)
 
+    def _energy_parts(self, lam: float) -> tuple[float, float, float]:
+        """At the current w and load lam: the beam's stored energy, the energy terms' and
+        the dead load's work (the potential is the first two less the third)."""
+        energy = self.comm.allreduce(dolfinx.fem.assemble_scalar(self._energy_form))
+        work = lam * self.f_ref.dot(self.x) if self.f_ref is not None else 0.0
+        stored = sum(term.energy(self.x, lam) for term in self.problem.terms)
+        return energy, stored, work
+
+    def potential(self, lam: float) -> float:
+        """The total potential at the current w (its ghosts updated first) and load lam."""
+        self.x.ghostUpdate(addv=PETSc.InsertMode.INSERT, mode=PETSc.ScatterMode.FORWARD)
+        energy, stored, work = self._energy_parts(lam)
+        return energy + stored - work
+
     def certify(self, lam: float, iterations: int, step: float, how: str) -> State:
         """The certified State of the current w at load lam (docs/model.md section 6)."""
         t0 = time.perf_counter()
@@ -196,9 +210,7 @@ class Continuation:
         fint = self.internal_force()
         scale = fint.norm()
         fint.destroy()
-        energy = self.comm.allreduce(dolfinx.fem.assemble_scalar(self._energy_form))
-        work = lam * self.f_ref.dot(self.x) if self.f_ref is not None else 0.0
-        stored = sum(term.energy(self.x, lam) for term in p.terms)   # the energy terms'
+        energy, stored, work = self._energy_parts(lam)
         neg = min_eig = correction = None
         if self.opts.stability:
             self.problem.J(self.x, self.newton.A)

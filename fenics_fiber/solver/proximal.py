@@ -16,6 +16,8 @@ PROXIMAL_MU_DOWN = 0.5    # ... and by this otherwise
 PROXIMAL_FLOOR = 1e-10    # x mean|diag K|: lower bound of mu besides 2 |lambda_min|
 PROXIMAL_TOL = 1e-9       # x max(|w|, 1): the iteration has stopped moving
 AITKEN_WINDOW = 5         # moves whose ratio must be steady (within 0.01) before a jump
+PASSAGE_COSINE = 0.999    # successive moves this parallel: the flow is along one mode
+PASSAGE_DOUBLINGS = 6     # a passage jump goes up to 2^6 moves ahead
 
 
 def proximal(cont, lam: float, curvature: float | None = None) -> tuple[bool, int]:
@@ -78,7 +80,7 @@ def _stiffness_scale(cont, A) -> float:
 def _proximal_round(cont, lam, mu, floor, diag_mean) -> tuple[bool, int, float]:
     """Proximal iterations until w stops moving; returns (ok, Newton iterations, mu)."""
     p = cont.problem
-    total, moves = 0, []
+    total, moves, last = 0, [], None
     tol = PROXIMAL_TOL * max(np.linalg.norm(cont.x.array), 1.0)
     try:
         for _ in range(PROXIMAL_ITERATIONS):
@@ -90,6 +92,7 @@ def _proximal_round(cont, lam, mu, floor, diag_mean) -> tuple[bool, int, float]:
                 cont.x.array[:] = p.anchor.array
                 mu *= PROXIMAL_MU_UP
                 moves.clear()
+                last = None
                 if mu > PROXIMAL_MU_CAP * diag_mean:
                     return False, total, mu
                 continue
@@ -101,10 +104,37 @@ def _proximal_round(cont, lam, mu, floor, diag_mean) -> tuple[bool, int, float]:
                 break
             steady = len(moves) > AITKEN_WINDOW and mu == floor and 0.5 < q < 0.999 and all(
                 abs(moves[-k] / moves[-k - 1] - q) < 0.01 for k in range(2, AITKEN_WINDOW))
+            move_vec = cont.x.array - p.anchor.array
             if steady:            # Aitken: jump ahead along the creeping direction
-                cont.x.array[:] += (cont.x.array - p.anchor.array) * (q / (1.0 - q))
+                cont.x.array[:] += move_vec * (q / (1.0 - q))
                 moves.clear()
+                move_vec = None
+            elif mu == floor and last is not None and \
+                    move_vec @ last > PASSAGE_COSINE * np.linalg.norm(last) * move and \
+                    _passage_jump(cont, lam, move_vec):
+                moves.clear()
+                move_vec = None
+            last = move_vec
             mu = max(mu * (PROXIMAL_MU_DOWN_FAST if n <= 3 else PROXIMAL_MU_DOWN), floor)
     finally:
         p.mu = 0.0
     return True, total, mu
+
+
+def _passage_jump(cont, lam: float, move: np.ndarray) -> bool:
+    """Where successive moves are parallel at the lowest weight, the iteration crawls along
+    one mode (the passage past a fold, where the potential is nearly flat): jump ahead along
+    the last move by 2, 4, 8, ... moves, as far as the potential keeps decreasing. Returns
+    whether it jumped."""
+    base = cont.x.array.copy()
+    best, best_potential = 0.0, cont.potential(lam)
+    alpha = 1.0
+    for _ in range(PASSAGE_DOUBLINGS):
+        alpha *= 2.0
+        cont.x.array[:] = base + alpha * move
+        trial = cont.potential(lam)
+        if not trial < best_potential:
+            break
+        best, best_potential = alpha, trial
+    cont.x.array[:] = base + best * move
+    return best > 0.0
