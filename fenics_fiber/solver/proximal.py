@@ -109,7 +109,7 @@ def _proximal_round(cont, lam, mu, floor, diag_mean) -> tuple[bool, int, float]:
                 cont.x.array[:] += move_vec * (q / (1.0 - q))
                 moves.clear()
                 move_vec = None
-            elif mu == floor and last is not None and \
+            elif mu == floor and last is not None and cont.forms.plasticity is None and \
                     move_vec @ last > PASSAGE_COSINE * np.linalg.norm(last) * move and \
                     _passage_jump(cont, lam, move_vec):
                 moves.clear()
@@ -125,7 +125,8 @@ def _passage_jump(cont, lam: float, move: np.ndarray) -> bool:
     """Where successive moves are parallel at the lowest weight, the iteration crawls along
     one mode (the passage past a fold, where the potential is nearly flat): jump ahead along
     the last move by 2, 4, 8, ... moves, as far as the potential keeps decreasing. Returns
-    whether it jumped."""
+    whether it jumped. Not with plasticity: its step minimises the incremental potential
+    (stored energy plus dissipation), which `Continuation.potential` does not hold."""
     base = cont.x.array.copy()
     best, best_potential = 0.0, cont.potential(lam)
     alpha = 1.0
