@@ -136,13 +136,13 @@ def test_one_exception_base():
     """Every exception the package defines derives from FenicsFiberError, except a signal
     (Terminated) and the solver's own outcome (ContinuationError: a load that cannot be
     passed, recorded in the results and reported as exit 3, not an input error) and the
-    stop of a Newton solve (StoppedSolve and its kinds NonFiniteResidual and LeftPath: caught
-    where the solve is started, never outside the solver)."""
+    stop of a Newton solve (StoppedSolve and its kinds NonFiniteResidual, LeftPath and
+    AtRoundOff: caught where the solve is started, never outside the solver)."""
     import inspect
 
     import fenics_fiber as ff
     outside = {"Terminated", "ContinuationError", "StoppedSolve", "NonFiniteResidual",
-               "LeftPath"}
+               "LeftPath", "AtRoundOff"}
     found = []
     for name, _, tree in modules():
         module = __import__(name, fromlist=["_"])

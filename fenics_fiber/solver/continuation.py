@@ -27,7 +27,8 @@ from petsc4py import PETSc
 
 from fenics_fiber import compat
 from fenics_fiber.solver.events import handle_events
-from fenics_fiber.solver.problem import EquilibriumProblem, PathTest, StoppedSolve
+from fenics_fiber.solver.problem import (AtRoundOff, EquilibriumProblem, PathTest,
+                                         RoundOffFloor, StoppedSolve)
 from fenics_fiber.solver.proximal import proximal
 from fenics_fiber.solver.records import ContinuationError, State, Stats
 from fenics_fiber.solver.stability import TangentFactor
@@ -143,14 +144,18 @@ class Continuation:
         r0, j0 = self.problem.timing["residual"], self.problem.timing["jacobian"]
         jacobians = self.problem.jacobians
         self.problem.in_newton = True
+        self.problem.round_off = RoundOffFloor(self.opts.displacement_tol)
         try:
             n, ok = self.newton.solve(self.w)
+        except AtRoundOff:              # converged to round-off
+            n, ok = self.problem.jacobians - jacobians, True
+            self.w.x.scatter_forward()
         except StoppedSolve:            # diverged or left the path: the iterations it took
             n, ok = self.problem.jacobians - jacobians, False
         except RuntimeError:
             n, ok = self.opts.max_iterations, False
         finally:
-            self.problem.in_newton = False
+            self.problem.in_newton, self.problem.round_off = False, None
         self.stats.timing["newton"] += time.perf_counter() - t0
         self.stats.timing["newton.residual"] += self.problem.timing["residual"] - r0
         self.stats.timing["newton.jacobian"] += self.problem.timing["jacobian"] - j0

@@ -12,8 +12,13 @@ from mpi4py import MPI
 from petsc4py import PETSc
 
 
+ROUND_OFF = 1e-3          # x the certificate's displacement_tol: increments below are round-off
+ROUND_OFF_ITERATES = 3    # such increments, no longer decreasing, that stop Newton
+
+
 class StoppedSolve(RuntimeError):
-    """A Newton solve stopped at an iterate: it fails there, with the iterations it took."""
+    """A Newton solve stopped at an iterate before its own criterion decided: it fails
+    there, with the iterations it took (but AtRoundOff)."""
 
 
 class NonFiniteResidual(StoppedSolve):
@@ -24,6 +29,32 @@ class NonFiniteResidual(StoppedSolve):
 class LeftPath(StoppedSolve):
     """A Newton iterate farther from the predicted state than the path test allows
     (Continuation._predict_correct): the solve has left the path it continues."""
+
+
+class AtRoundOff(StoppedSolve):
+    """Newton's increments have stopped decreasing far below the certificate's tolerance: the
+    iterate is the equilibrium to round-off, and the solve counts as converged there."""
+
+
+class RoundOffFloor:
+    """Stops a Newton solve whose increments stagnate at round-off (the incremental
+    criterion's atol can lie below a stiff model's round-off): the last ROUND_OFF_ITERATES
+    increments (max |x_k - x_(k-1)| over all ranks) all below ROUND_OFF x displacement_tol
+    and the last not below half the one ROUND_OFF_ITERATES - 1 before it raise AtRoundOff."""
+
+    def __init__(self, displacement_tol: float):
+        self.tol, self.previous, self.increments = ROUND_OFF * displacement_tol, None, []
+
+    def __call__(self, x: PETSc.Vec):
+        current = x.array_r.copy()
+        if self.previous is not None:
+            local = np.abs(current - self.previous).max(initial=0.0)
+            self.increments.append(x.getComm().tompi4py().allreduce(local, op=MPI.MAX))
+        self.previous = current
+        last = self.increments[-ROUND_OFF_ITERATES:]
+        if len(last) == ROUND_OFF_ITERATES and max(last) < self.tol and \
+                last[-1] >= 0.5 * last[0]:
+            raise AtRoundOff("Newton's increments stagnate at round-off")
 
 
 class PathTest:
@@ -85,12 +116,15 @@ class EquilibriumProblem(dolfinx.fem.petsc.NonlinearProblem):
         self._diagonal = None   # work vector for mu D
         self.in_newton = False  # F raises NonFiniteResidual on a non-finite residual
         self.iterate_test = None  # in Newton, called with each iterate (may raise StoppedSolve)
+        self.round_off = None     # in Newton, a RoundOffFloor called with each iterate
         self.jacobians = 0      # Jacobians assembled (one per Newton iteration)
 
     def F(self, x, b):
         """Residual at x into b (dolfinx's callback)."""
         if self.in_newton and self.iterate_test is not None:
             self.iterate_test(x)
+        if self.in_newton and self.round_off is not None:
+            self.round_off(x)
         t0 = time.perf_counter()
         super().F(x, b)
         if self.f_ref is not None and self.lam != 0.0:

@@ -86,3 +86,37 @@ def test_a_solve_that_leaves_the_path_stops_at_that_iterate():
         assert cont.solve_at(0.1) == expected
         assert test.left is not expected[0]
     assert np.array_equal(cont.x.array, solved)
+
+
+def _iterates(increments):
+    """PETSc vectors whose successive max-norm differences are `increments`."""
+    from petsc4py import PETSc
+    x = np.zeros(4)
+    out = [PETSc.Vec().createWithArray(x.copy(), comm=PETSc.COMM_SELF)]
+    for d in increments:
+        x[1] += d
+        out.append(PETSc.Vec().createWithArray(x.copy(), comm=PETSc.COMM_SELF))
+    return out
+
+
+def test_newton_stops_as_converged_where_its_increments_stagnate_at_round_off():
+    """Increments far below the certificate's tolerance that no longer decrease stop the
+    solve as converged (AtRoundOff); increments still falling, or above the floor, do not."""
+    import pytest
+
+    from fenics_fiber.solver.problem import ROUND_OFF, AtRoundOff, RoundOffFloor
+    tol = 1e-8
+    floor = ROUND_OFF * tol
+    for increments, stops in (([1e-3, 1e-7, 0.3 * floor, 0.2 * floor, 0.3 * floor], True),
+                              ([1e-3, 1e-7, 0.9 * floor, 0.3 * floor, 1e-3 * floor], False),
+                              ([1e-3, 2 * floor, 2 * floor, 2 * floor, 2 * floor], False)):
+        test = RoundOffFloor(tol)
+        iterates = _iterates(increments)
+        if stops:
+            for x in iterates[:-1]:
+                test(x)
+            with pytest.raises(AtRoundOff):
+                test(iterates[-1])
+        else:
+            for x in iterates:
+                test(x)
