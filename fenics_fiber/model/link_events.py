@@ -164,10 +164,14 @@ class LinkEvents:
         event location's estimate between solved states, solver/events.py), from the pairs
         near that line (found once); None when formation is not what is exceeded at x_b
         (rupture: a stiff link's force between solved states is no estimate of its force;
-        joint ends need the assembled internal force)."""
+        joint ends need the assembled internal force; the line passes too many pairs for a
+        contact search: the ends are far apart)."""
         if self.formation is None or self.joints is not None:
             return None
-        candidates = self._near_line(x_a, x_b)
+        try:
+            candidates = self._near_line(x_a, x_b)
+        except OverflowError:
+            return None
 
         def excess(w: np.ndarray) -> float:
             best = self._formation_excess(w, candidates)
