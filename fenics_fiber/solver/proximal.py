@@ -28,9 +28,11 @@ def proximal(cont, lam: float, curvature: float | None = None) -> tuple[bool, in
     while each inner problem K + mu I stays positive definite. Near a fold the iteration
     creeps: successive moves shrink by a steady ratio q close to 1. Then the remaining
     distance, move q / (1 - q), decides when to stop, and an Aitken step (the move times
-    q / (1 - q)) jumps ahead. If the final undamped Newton fails, the iteration resumes
-    (three rounds at most), unless Newton stayed within displacement_tol of the proximal
-    end state (a round-off failure of its increment criterion).
+    q / (1 - q)) jumps ahead; where successive moves are parallel without a steady ratio
+    (the passage past a fold), `_passage_jump` does. If the final undamped Newton fails,
+    the iteration resumes (three rounds at most), unless Newton stayed within
+    displacement_tol of the proximal end state (a round-off failure of its increment
+    criterion).
     """
     p = cont.problem
     cont.stats.proximal_activations += 1
