@@ -136,9 +136,13 @@ class LinkEvents:
     def _near_line(self, x_a: np.ndarray, x_b: np.ndarray):
         """The candidates (cells, xi, segments) of formation anywhere on the straight line
         from state x_a to x_b: the pairs within reach at x_b widened by twice the largest
-        displacement change."""
+        displacement change; None where those are more than a contact search serves (the
+        states far apart: no estimate from the line)."""
         motion = float(np.abs((x_b - x_a).reshape(-1, 3)[:, :2]).max()) if x_a.size else 0.0
-        return self._candidate_pairs(self._nodes(x_b), REACH * self.capture + 2 * motion)
+        try:
+            return self._candidate_pairs(self._nodes(x_b), REACH * self.capture + 2 * motion)
+        except OverflowError:
+            return None
 
     def _formation_excess(self, w: np.ndarray, candidates) -> float:
         """The formation excess at state w among the candidates (-inf: none within reach)."""
@@ -148,11 +152,14 @@ class LinkEvents:
     def interior_excess(self, x_a: np.ndarray, x_b: np.ndarray) -> tuple[float, float]:
         """The largest formation excess at INTERIOR_SAMPLES states on the straight line from
         state x_a to x_b, and where (fraction of the way): a pair that comes within the
-        capture distance inside a step and leaves it again."""
+        capture distance inside a step and leaves it again (none where no candidates are
+        found near the line: `_near_line`)."""
         if self.formation is None:
             return -math.inf, 0.5
         candidates = self._near_line(x_a, x_b)
         best = (-math.inf, 0.5)
+        if candidates is None:
+            return best
         for t in INTERIOR_SAMPLES:
             excess = self._formation_excess((1 - t) * x_a + t * x_b, candidates)
             if excess > best[0]:
@@ -164,13 +171,12 @@ class LinkEvents:
         event location's estimate between solved states, solver/events.py), from the pairs
         near that line (found once); None when formation is not what is exceeded at x_b
         (rupture: a stiff link's force between solved states is no estimate of its force;
-        joint ends need the assembled internal force; the line passes too many pairs for a
-        contact search: the ends are far apart)."""
+        joint ends need the assembled internal force; no candidates near the line:
+        `_near_line`)."""
         if self.formation is None or self.joints is not None:
             return None
-        try:
-            candidates = self._near_line(x_a, x_b)
-        except OverflowError:
+        candidates = self._near_line(x_a, x_b)
+        if candidates is None:
             return None
 
         def excess(w: np.ndarray) -> float:

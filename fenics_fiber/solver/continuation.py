@@ -22,13 +22,12 @@ import dolfinx.fem.petsc
 import dolfinx.nls.petsc
 import numpy as np
 import scipy.optimize
-from mpi4py import MPI
 from petsc4py import PETSc
 
 from fenics_fiber import compat
 from fenics_fiber.solver.events import handle_events
 from fenics_fiber.solver.problem import (AtRoundOff, EquilibriumProblem, PathTest,
-                                         RoundOffFloor, StoppedSolve)
+                                         RoundOffFloor, StoppedSolve, largest_difference)
 from fenics_fiber.solver.proximal import proximal
 from fenics_fiber.solver.records import ContinuationError, State, Stats
 from fenics_fiber.solver.stability import TangentFactor
@@ -371,8 +370,7 @@ class Continuation:
         self.x.array[:] = x_pred
         tested = path.prev_x is not None and ctrl.can_cut()
         if tested:
-            increment = self.comm.allreduce(np.abs(x_pred - x_conv).max(initial=0.0),
-                                            op=MPI.MAX)
+            increment = largest_difference(self.comm, x_pred, x_conv)
             bound = self.opts.corrector_ratio * max(increment, MIN_INCREMENT)
             self.problem.iterate_test = PathTest(x_pred, bound)
         try:

@@ -16,6 +16,11 @@ ROUND_OFF = 1e-3          # x the certificate's displacement_tol: increments bel
 ROUND_OFF_ITERATES = 3    # such increments, no longer decreasing, that stop Newton
 
 
+def largest_difference(comm, a: np.ndarray, b: np.ndarray) -> float:
+    """max |a - b| over the ranks of the mpi4py communicator comm (a, b: local values)."""
+    return comm.allreduce(np.abs(a - b).max(initial=0.0), op=MPI.MAX)
+
+
 class StoppedSolve(RuntimeError):
     """A Newton solve stopped at an iterate before its own criterion decided: it fails
     there, with the iterations it took (but AtRoundOff)."""
@@ -48,8 +53,8 @@ class RoundOffFloor:
     def __call__(self, x: PETSc.Vec):
         current = x.array_r.copy()
         if self.previous is not None:
-            local = np.abs(current - self.previous).max(initial=0.0)
-            self.increments.append(x.getComm().tompi4py().allreduce(local, op=MPI.MAX))
+            self.increments.append(largest_difference(x.getComm().tompi4py(), current,
+                                                      self.previous))
         self.previous = current
         last = self.increments[-ROUND_OFF_ITERATES:]
         if len(last) == ROUND_OFF_ITERATES and max(last) < self.tol and \
@@ -66,8 +71,7 @@ class PathTest:
         self.x_pred, self.bound, self.left = x_pred, bound, False
 
     def __call__(self, x: PETSc.Vec):
-        local = np.abs(x.array_r - self.x_pred).max(initial=0.0)
-        if x.getComm().tompi4py().allreduce(local, op=MPI.MAX) > self.bound:
+        if largest_difference(x.getComm().tompi4py(), x.array_r, self.x_pred) > self.bound:
             self.left = True
             raise LeftPath("the Newton iterate left the path")
 

@@ -98,7 +98,8 @@ def _proximal_round(cont, lam, mu, floor, diag_mean) -> tuple[bool, int, float]:
                 if mu > PROXIMAL_MU_CAP * diag_mean:
                     return False, total, mu
                 continue
-            move = np.linalg.norm(cont.x.array - p.anchor.array)
+            move_vec = cont.x.array - p.anchor.array
+            move = np.linalg.norm(move_vec)
             moves.append(move)
             q = moves[-1] / moves[-2] if len(moves) > 1 and moves[-2] > 0 else 0.0
             remaining = move * q / (1.0 - q) if 0.0 < q < 1.0 else move
@@ -106,7 +107,6 @@ def _proximal_round(cont, lam, mu, floor, diag_mean) -> tuple[bool, int, float]:
                 break
             steady = len(moves) > AITKEN_WINDOW and mu == floor and 0.5 < q < 0.999 and all(
                 abs(moves[-k] / moves[-k - 1] - q) < 0.01 for k in range(2, AITKEN_WINDOW))
-            move_vec = cont.x.array - p.anchor.array
             if steady:            # Aitken: jump ahead along the creeping direction
                 cont.x.array[:] += move_vec * (q / (1.0 - q))
                 moves.clear()
